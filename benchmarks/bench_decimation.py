@@ -34,8 +34,9 @@ tuned on ``tune`` and reported on ``test`` too.
     .venv/bin/python benchmarks/bench_decimation.py bound [--half tune]   # weights = the salient region itself
     .venv/bin/python benchmarks/bench_decimation.py render [--meshes 9 81] [--ratio 0.05]
 
-When the learned model lands, ``compare --sources predicted [--model PATH] --json out.json`` re-runs the
-predicted arm alone.  ``pymeshlab`` is a benchmark-only dependency (``benchmarks/requirements.txt``);
+``compare --sources predicted --predictions NPZ --json out.json`` runs the predicted arm alone with
+OutClass leave-one-out predictions (``bench_model.py --save-predictions``); ``--model PATH`` (or nothing:
+the shipped model) predicts instead, optimistically on the meshes the shipped model was trained on.  ``pymeshlab`` is a benchmark-only dependency (``benchmarks/requirements.txt``);
 without it the MeshLab arms are skipped.  ``bpy`` must be imported before ``pymeshlab``: the two ship
 clashing Embree libraries.
 """
@@ -119,7 +120,9 @@ def regions_of(mesh, human):
     return {r: d <= r * mesh.R for r in RADII}
 
 
-def load_cases(keys=None, sources=SOURCES, model=None):
+def load_cases(keys=None, sources=SOURCES, model=None, predictions=None):
+    """``predictions``: ``{key: S_D}`` held out from training (``bench_model.py --save-predictions``), used for
+    the predicted arm instead of ``model``: the shipped model was trained on these very meshes."""
     cases = []
     for key, cls, half in mesh_keys():
         if keys and key not in keys:
@@ -129,7 +132,9 @@ def load_cases(keys=None, sources=SOURCES, model=None):
         sd, method = {}, ""
         if "human" in sources:
             sd["human"] = human
-        if "predicted" in sources:
+        if "predicted" in sources and predictions is not None:
+            sd["predicted"], method = np.asarray(predictions[key], dtype=np.float64), "held-out predictions"
+        elif "predicted" in sources:
             pred = predict_mesh(mesh, model=model, k=0)
             sd["predicted"], method = np.asarray(pred.distribution, dtype=np.float64), pred.method
         regions = regions_of(mesh, human)
@@ -203,7 +208,8 @@ def weighted_runs(case, bl, source, faces):
 
 def compare(args):
     model = load_model(args.model) if args.model else None
-    cases = load_cases(args.meshes, args.sources, model)
+    predictions = dict(np.load(args.predictions)) if args.predictions else None
+    cases = load_cases(args.meshes, args.sources, model, predictions)
     rows, t0 = [], time.perf_counter()
     for case in cases:
         bl = Blender(case)
@@ -476,6 +482,9 @@ def main(argv=None):
     c.add_argument("--meshes", nargs="+")
     c.add_argument("--sources", nargs="+", default=list(SOURCES), choices=SOURCES)
     c.add_argument("--model", metavar="PATH", help="model file for the predicted S_D (default: predict_mesh's own)")
+    c.add_argument("--predictions", metavar="NPZ",
+                   help="held-out predicted S_D per mesh key (bench_model.py --save-predictions), for the "
+                        "predicted arm instead of --model")
     c.add_argument("--json", help="write every row to this JSON file")
     t = sub.add_parser("tune", help="grid over one tool's mapping (selection on the tune half)")
     t.add_argument("--tool", default="blender", choices=("blender", "meshlab", "qslim"))

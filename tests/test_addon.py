@@ -31,7 +31,14 @@ def test_predict_operator_on_suzanne(addon, clean_scene):
     me = obj.data
     sd = attributes.read_float(me)
     assert sd is not None and len(sd) == 507
-    assert np.all((sd >= 0) & (sd <= 1)) and sd.max() > 0.5 and np.median(sd) < 0.5
+    assert np.all((sd >= 0) & (sd <= 1)) and sd.max() > 3 * np.median(sd)
+    # what the operator wrote is the shipped model's prediction on the object's mesh
+    from schelling_addon.core.predict import predict_mesh
+    from schelling_addon.mesh_data import mesh_from_object
+
+    ref = predict_mesh(mesh_from_object(obj), k=0)
+    assert not ref.method.startswith("interim")
+    np.testing.assert_allclose(sd, ref.distribution, atol=1e-6)
     assert me.color_attributes.active_color.name == "schelling"
     rgba = attributes.read_color(me)
     hi, lo = np.argmax(sd), np.argmin(sd)

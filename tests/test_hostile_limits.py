@@ -168,3 +168,18 @@ def test_operator_predicts_on_a_decimated_copy_and_keeps_the_original(addon, cle
     with pytest.raises(RuntimeError, match="ball: 2,562 vertices is above the limit of 1,000"):
         bpy.ops.schelling.predict()
     assert len(bpy.data.objects) == n_objects
+
+
+def test_decimate_refuses_a_mesh_above_the_limit_before_predicting(tmp_path):
+    r = _run("decimate", DATA / "9.off", "--ratio", "0.5", "--saliency", "model", "--out", tmp_path / "d",
+             "--max-vertices", "1000", env={ENV_MAX_VERTICES: "0"})
+    assert r.returncode == 1
+    rec = json.loads((tmp_path / "d" / "decimate-summary.json").read_text())["meshes"][0]
+    assert rec["status"] == "failed" and "2,639 vertices is above the limit of 1,000" in rec["error"]
+    assert not (tmp_path / "d" / "9.ply").exists()
+    # without a saliency to predict, the limit on prediction does not apply
+    r = _run("decimate", DATA / "9.off", "--ratio", "0.5", "--saliency", "none", "--out", tmp_path / "n",
+             "--max-vertices", "1000", env={ENV_MAX_VERTICES: "0"})
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((tmp_path / "n" / "decimate-summary.json").read_text())["meshes"][0]
+    assert rec["warnings"] == [] and (tmp_path / "n" / "9.ply").exists()

@@ -42,7 +42,8 @@ def main(argv=None) -> int:
             im = import_mesh_file(args.mesh)[0]
             values = (predict_mesh(im.mesh).distribution if label == "predicted"
                       else read_val(args.human, im.mesh.n_vertices))
-            vmax = 1.0 if label == "predicted" else 0.5  # human peaks are near 0.5 (fraction of people)
+            # one scale for both: human peaks are near 0.5 (fraction of people), a prediction's lower
+            vmax = 0.5
             attributes.write_values(im.obj, values)
             attributes.write_color(im.obj.data, values, vmax=vmax)
             tiles += render_views(Path(tmp) / f"{label}_{{view}}.png", views=views, size=(args.size, args.size))

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from headless.batch import Batch, Outcome, expand_inputs, not_the_input
 from headless.models import add_model_argument, load_model
+from headless.limits import add_limit_argument, check_mesh, task_of
 
 HELP = "decimate meshes guided by the Schelling distribution, to PLY"
 SINGLE_MESH_FORMATS = (".off", ".ply", ".stl")  # one mesh per file: the output name is known beforehand
@@ -39,6 +40,7 @@ def add_arguments(p):
     p.add_argument("--method", choices=METHODS, default="modifier",
                    help="modifier: Blender's Decimate (default); qslim: QSlim with saliency-scaled quadrics")
     add_model_argument(p)
+    add_limit_argument(p)
 
 
 def export_ply(obj, path) -> None:
@@ -102,20 +104,22 @@ def run(args) -> int:
     model = load_model(args.model) if args.saliency in ("auto", "model") else None
     paths = expand_inputs(args.meshes, MESH_EXTENSIONS)
     batch = Batch("decimate", args.out, quiet=args.quiet, verbose=args.verbose)
+    task, needed = task_of(model)
 
     def saliency_of(im):
-        """``(values or None, strength, source)`` for one imported mesh."""
+        """``(values or None, strength, source, warnings)`` for one imported mesh."""
         if args.saliency == "none":
-            return None, 0.0, "none"
+            return None, 0.0, "none", []
         values = attributes.read_float(im.obj.data) if args.saliency in ("auto", "attribute") else None
         if values is not None:
-            return values, strength, "attribute"
+            return values, strength, "attribute", []
         if args.saliency == "attribute":
             raise ValueError(f"{im.key}: no '{attributes.FLOAT_ATTR}' attribute; run predict first, "
                              "or use --saliency model")
         mesh = im.mesh if im.mesh is not None else mesh_from_object(im.obj)
+        check_mesh(mesh, args, task, needed, key=im.key)  # refuses (one line) before an hour of properties
         pred = predict_mesh(mesh, model=model, k=0)
-        return pred.distribution, strength, pred.method
+        return pred.distribution, strength, pred.method, pred.warnings
 
     def process(path):
         fresh_scene()
@@ -123,7 +127,7 @@ def run(args) -> int:
         for im in import_mesh_file(path):
             ply = not_the_input(batch.out_dir / f"{im.key}.ply", path)
             n_vertices, n_faces = len(im.obj.data.vertices), len(im.obj.data.polygons)
-            values, s, source = saliency_of(im)
+            values, s, source, warnings = saliency_of(im)
             if args.faces is not None and args.faces >= n_faces:  # already at or below the target
                 res = {"faces_before": n_faces, "faces_after": n_faces, "ratio": 1.0}
             elif args.method == "qslim":
@@ -136,7 +140,8 @@ def run(args) -> int:
             records.append({"key": im.key, "vertices": n_vertices,
                             "vertices_after": len(im.obj.data.vertices), "faces_before": res["faces_before"],
                             "faces_after": res["faces_after"], "ratio": round(res["ratio"], 6),
-                            "saliency": source, "strength": s, "method": args.method, "outputs": [str(ply)]})
+                            "saliency": source, "strength": s, "method": args.method, "outputs": [str(ply)],
+                            "warnings": warnings})
         return Outcome(records)
 
     def outputs(path):

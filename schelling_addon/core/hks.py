@@ -38,7 +38,7 @@ from .mesh import Mesh
 from .spectral import Eigenpairs, shared_eigenpairs
 
 #: bump when the definition changes (the property cache then recomputes these values)
-PROVIDER_VERSION = 1
+PROVIDER_VERSION = 2
 
 __all__ = ["HKS_NAMES", "HKS_STEPS", "HKS_INDICES", "hks_times", "heat_kernel_diagonal",
            "heat_kernel_signature", "hks_properties", "hks_provider"]

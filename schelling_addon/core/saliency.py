@@ -63,7 +63,7 @@ __all__ = ["SCALES", "LEVELS", "SALIENCY_NAMES", "saliency_name", "level_sigmas"
            "lee_normalise", "local_maxima", "mesh_saliency", "saliency_provider", "bbox_diagonal"]
 
 #: bump when the properties this module provides change (invalidates cached values, ``core.cache``)
-PROVIDER_VERSION = 1
+PROVIDER_VERSION = 2
 
 #: The paper's saliency scales: ``ε`` in percent of the bounding-box diagonal (Lee's default is 0.3).
 SCALES = (0.1, 0.3, 0.5, 0.7)
@@ -270,23 +270,31 @@ class EuclideanGaussian:
         return out
 
 
-def local_maxima(mesh: Mesh, values, radius: float = 0.0, tree: cKDTree | None = None) -> np.ndarray:
+def local_maxima(mesh: Mesh, values, radius: float = 0.0, tree: cKDTree | None = None,
+                 tie: float = 1e-9) -> np.ndarray:
     """Boolean mask of the local maxima of ``values``: vertices greater than every mesh neighbour and, if
-    ``radius > 0``, at least as great as every vertex closer than ``radius`` (Euclidean)."""
+    ``radius > 0``, than every other vertex closer than ``radius`` (Euclidean).
+
+    "Greater" means by more than ``tie`` times the range of ``values``: two neighbours equal up to
+    round-off are both not maxima, so the answer cannot flip with the round-off of another scale or
+    placement of the same mesh (a flipped maximum moves Lee's normalisation of a whole saliency level).
+    """
     a = mesh.adjacency
     v = np.asarray(values, dtype=np.float64)
+    finite = v[np.isfinite(v)]
+    eps = tie * float(finite.max() - finite.min()) if len(finite) else 0.0
     deg = np.diff(a.indptr)
     nb_max = np.full(len(v), -np.inf)
     has = deg > 0
     if has.any():
         nb_max[has] = np.maximum.reduceat(v[a.indices], a.indptr[:-1][has])
-    peak = (v > nb_max) & has
+    peak = (v > nb_max + eps) & has
     if radius > 0 and peak.any():
         tree = tree or cKDTree(mesh.vertices)
         cand = np.flatnonzero(peak)
         near = cKDTree(mesh.vertices[cand]).sparse_distance_matrix(tree, radius, output_type="ndarray")
         i, j = near["i"], near["j"]
-        beaten = i[(v[j] > v[cand[i]]) & (near["v"] < radius)]
+        beaten = i[(v[j] >= v[cand[i]] - eps) & (j != cand[i]) & (near["v"] < radius)]
         peak[cand[beaten]] = False
     return peak
 
@@ -320,6 +328,12 @@ def mesh_saliency(mesh: Mesh, mean_curvature=None, scales=SCALES, method: str = 
     diag = bbox_diagonal(mesh.vertices)
     if mesh.n_vertices == 0 or not diag > 0:
         return {saliency_name(s): np.zeros(mesh.n_vertices) for s in scales}
+    if gaussian is None:
+        # computed in units of the bounding-box diagonal, with the curvature in the same units: every
+        # number below is then the same at any scale (1e-6 or 1e6 units), up to the round-off of this step
+        lo = mesh.vertices.min(axis=0)
+        mesh = Mesh((mesh.vertices - lo) / diag, mesh.faces, mesh.name)
+        C, diag = C * diag, 1.0
     gauss = gaussian or EuclideanGaussian(mesh.vertices, method=method)
     # σ = m ε for m in LEVELS (centre) and 2 LEVELS (surround); equal products of two scales share one σ
     sigma_of = {round(m * s, 9): m * s / 100.0 * diag for s in scales for k in LEVELS for m in (k, 2 * k)}

@@ -306,7 +306,10 @@ def eigenpairs(mesh: Mesh, k: int = DEFAULT_EIGENPAIRS, L=None, M=None, exact_ma
             full[c] = U
             values.append(w)
             columns.append(full)
-            z = np.zeros(len(w), dtype=bool)
+            # the constant mode, and any other at zero relative to the part's spectrum: a vertex joined to
+            # the rest only by zero-area faces has no stiffness, so it adds a mode of eigenvalue 0 up to
+            # round-off (its sign and size are noise, and it would swamp HKS and the symmetry search)
+            z = w <= 1e-10 * max(float(w.max()), 0.0)
             z[0] = True
             zero.append(z)
             methods.add(how)

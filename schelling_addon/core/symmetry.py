@@ -64,7 +64,7 @@ from .mesh import Mesh
 from .spectral import Eigenpairs, shared_eigenpairs, single_thread_blas
 
 #: bump when the definition changes (the property cache then recomputes these values)
-PROVIDER_VERSION = 1
+PROVIDER_VERSION = 2
 
 __all__ = ["ReflectiveSymmetry", "reflective_symmetry", "symmetry_properties", "symmetry_provider",
            "SEARCH_MODES", "REFINE_MODES", "GROUP_GAP", "MAX_DISTORTION"]

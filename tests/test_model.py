@@ -1,0 +1,265 @@
+"""Learned models (issue 6): the compiled tree format predicts exactly what scikit-learn fitted, training
+rows weigh classes and meshes equally, leave-one-out never sees the held-out data, the shipped default model
+loads fast and predicts, and the train/evaluate commands work end to end on real meshes with human data."""
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import DATA, ROOT, SHARED
+from schelling_addon.core.model import (MeshModel, SchellingRegressor, default_model_path, load_model,
+                                        required_properties, save_model, symmetrize)
+
+SHREC = SHARED / "shrec07"
+#: three classes of small real meshes with human data (Octopus, Bearing, Glasses), 1.3k-2.0k vertices
+SMALL = {"125": "Octopus", "121": "Octopus", "353": "Bearing", "342": "Bearing", "52": "Glasses", "47": "Glasses"}
+FEW = ["MinCurv", "MaxCurv", "MeanCurv", "Symmetry"]
+
+
+@pytest.fixture(scope="module")
+def examples(tmp_path_factory):
+    from schelling_addon.core.training import load_examples
+
+    return load_examples(SHREC / "meshes", SHREC / "distributions", SMALL, properties=FEW,
+                         cache_dir=tmp_path_factory.mktemp("pcache"))
+
+
+@pytest.fixture(scope="module")
+def regression_data():
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(3000, 6))
+    y = np.clip(0.3 * np.tanh(X[:, 0]) + 0.2 * (X[:, 1] > 0.5) * X[:, 2] ** 2 + 0.05 * rng.normal(size=3000), 0, 1)
+    return X, y, rng.random(3000) + 0.5
+
+
+def test_compiled_boosting_predicts_what_sklearn_fitted(regression_data):
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    X, y, w = regression_data
+    ours = SchellingRegressor(kind="boosting", max_iter=60, learning_rate=0.1, max_leaf_nodes=15,
+                              min_samples_leaf=20).fit(X, y, sample_weight=w)
+    ref = HistGradientBoostingRegressor(max_iter=60, learning_rate=0.1, max_leaf_nodes=15, min_samples_leaf=20,
+                                        l2_regularization=1.0, early_stopping=False, random_state=0)
+    ref.fit(X, y, sample_weight=w)
+    Xt = np.random.default_rng(4).normal(size=(500, 6)) * 1.5
+    np.testing.assert_allclose(ours.predict(Xt), ref.predict(Xt), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["forest", "tree"])
+def test_compiled_forest_and_tree_predict_what_sklearn_fitted(regression_data, kind):
+    from sklearn.ensemble import RandomForestRegressor
+    from sklearn.tree import DecisionTreeRegressor
+
+    X, y, w = regression_data
+    if kind == "forest":
+        ours = SchellingRegressor(kind="forest", n_estimators=20, min_samples_leaf=10, max_features=0.5)
+        ref = RandomForestRegressor(n_estimators=20, min_samples_leaf=10, max_features=0.5, random_state=0)
+    else:
+        ours = SchellingRegressor(kind="tree", max_depth=6, min_samples_leaf=10)
+        ref = DecisionTreeRegressor(max_depth=6, min_samples_leaf=10, random_state=0)
+    ours.fit(X, y, sample_weight=w)
+    ref.fit(X, y, sample_weight=w)
+    Xt = np.random.default_rng(5).normal(size=(500, 6))
+    np.testing.assert_allclose(ours.predict(Xt), ref.predict(Xt), rtol=0, atol=1e-9)
+
+
+def test_model_tree_beats_its_plain_tree_and_prints_like_figure_7(regression_data):
+    X, y, w = regression_data
+    plain = SchellingRegressor(kind="tree", max_depth=3, min_samples_leaf=50).fit(X, y)
+    m5p = SchellingRegressor(kind="model_tree", max_depth=3, min_samples_leaf=50, linear_features=4).fit(X, y)
+    err = lambda m: float(np.mean((m.predict(X) - y) ** 2))  # noqa: E731
+    assert err(m5p) < 0.9 * err(plain)
+    text = m5p.export_text([f"f{i}" for i in range(6)], max_depth=2)
+    assert text.splitlines()[0].startswith("f") and "<=" in text and ">" in text
+
+
+def test_save_load_round_trip_predicts_identically(tmp_path, regression_data):
+    X, y, w = regression_data
+    names = ["MinCurv", "%(MinCurv)", "Blur(MinCurv,1)", "MaxCurv", "%(AGD)", "Symmetry"]
+    for kind in ("boosting", "forest", "model_tree"):
+        reg = SchellingRegressor(kind=kind, max_iter=20, n_estimators=5, max_depth=4).fit(X, y, sample_weight=w)
+        path = tmp_path / f"{kind}.npz"
+        save_model(path, MeshModel(reg, names, symmetrize=True, name=kind, info={"meshes": ["x"]}))
+        back = load_model(path)
+        assert back.feature_names == names and back.symmetrize and back.name == kind
+        assert back.info == {"meshes": ["x"]}
+        np.testing.assert_array_equal(back.regressor.predict(X), reg.predict(X))
+
+
+def test_symmetrize_makes_mirror_vertices_equal():
+    v = np.array([0.1, 0.5, 0.9, 0.3])
+    out = symmetrize(v, np.array([2, 1, 0, -1]))
+    assert out[0] == out[2] == pytest.approx(0.5)
+    assert out[1] == 0.5 and out[3] == 0.3
+
+
+def test_training_rows_weigh_classes_and_meshes_equally(examples):
+    from schelling_addon.core.training import SAMPLE_FLOOR, training_rows
+
+    X, y, w, g = training_rows(examples, negatives=500)
+    assert X.shape == (len(y), examples[0].X.shape[1]) and np.all(w > 0)
+    per_mesh = np.array([w[g == i].sum() for i in range(len(examples))])
+    np.testing.assert_allclose(per_mesh, per_mesh[0], rtol=1e-9)  # 3 classes of 2 meshes each
+    for i, e in enumerate(examples):
+        # every vertex above the floor is a row, at unit relative weight; the rest are sampled
+        assert (y[g == i] > SAMPLE_FLOOR).sum() == (e.sd > SAMPLE_FLOOR).sum()
+        assert (g == i).sum() == (e.sd > SAMPLE_FLOOR).sum() + min(500, (e.sd <= SAMPLE_FLOOR).sum())
+
+
+def test_outclass_leave_one_out_never_trains_on_the_held_out_class(examples):
+    from schelling_addon.core.training import leave_one_out
+
+    seen = []
+
+    class Recorder:
+        def fit(self, X, y, sample_weight=None):
+            self.rows = {r.tobytes() for r in np.asarray(X, np.float64)}
+            seen.append(self)
+            return self
+
+        def predict(self, X):
+            return np.full(len(X), len(seen) / 10.0)
+
+    preds = leave_one_out(examples, Recorder, "outclass", symmetrize=False)
+    assert sorted(preds) == sorted(e.key for e in examples) and len(seen) == 3
+    for e in examples:
+        model = seen[int(round(preds[e.key][0] * 10)) - 1]
+        own = {r.tobytes() for r in e.X.astype(np.float64)}
+        mates = {r.tobytes() for o in examples if o.cls == e.cls for r in o.X.astype(np.float64)}
+        others = {r.tobytes() for o in examples if o.cls != e.cls for r in o.X.astype(np.float64)}
+        assert not (model.rows & mates) and own <= mates and model.rows <= others
+
+
+def test_inclass_leave_one_out_trains_on_the_class_mate_only(examples):
+    from schelling_addon.core.training import leave_one_out
+
+    fitted = []
+
+    class Recorder:
+        def fit(self, X, y, sample_weight=None):
+            fitted.append({r.tobytes() for r in np.asarray(X, np.float64)})
+            return self
+
+        def predict(self, X):
+            return np.zeros(len(X))
+
+    leave_one_out(examples, Recorder, "inclass", symmetrize=False)
+    assert len(fitted) == len(examples)
+    for e, rows in zip(examples, fitted):
+        mate = next(o for o in examples if o.cls == e.cls and o is not e)
+        assert rows <= {r.tobytes() for r in mate.X.astype(np.float64)}
+
+
+def test_a_model_learned_on_two_classes_ranks_the_third_classs_points(examples):
+    """A real OutClass check on real meshes: trained on two other classes only (four meshes, curvature and
+    symmetry features), the model still ranks a class's human Schelling points above chance (measured:
+    AUC 0.61, NIG 0.18, LCC 0.58; the full data and property set reach far more, docs/model.md)."""
+    from schelling_addon.core.evaluation import class_means, mesh_scores
+    from schelling_addon.core.training import leave_one_out, make_regressor
+
+    preds = leave_one_out(examples, lambda: make_regressor("boosting", max_iter=60), "outclass")
+    scores = {e.key: mesh_scores(e.mesh, e.sd, e.sp, preds[e.key]) for e in examples}
+    overall, per_class = class_means(scores, {e.key: e.cls for e in examples})
+    assert overall["auc"] > 0.58 and overall["lcc"] > 0.3 and overall["nig"] > 0.1
+    assert set(per_class) == {"Octopus", "Bearing", "Glasses"}
+    for s in scores.values():
+        assert 0.0 <= s["points"] <= 1.0 and len(s["point_distances"]) <= 14
+
+
+# --- the shipped default model ------------------------------------------------------------------------
+def test_the_default_model_is_shipped_small_and_loads_in_under_a_second():
+    path = default_model_path()
+    assert path.is_file(), "schelling_addon/models/default.npz is missing: run the command in docs/model.md"
+    assert path.stat().st_size < 2 * 1024 * 1024
+    t0 = time.perf_counter()
+    model = load_model(path)
+    assert time.perf_counter() - t0 < 1.0
+    assert model.symmetrize and len(model.feature_names) > 100
+    assert len(model.info["meshes"]) == 35 and len(model.info["classes"]) == 19
+    assert set(required_properties(model.feature_names)) >= {"MinCurv", "Symmetry", "SDF", "AGD"}
+
+
+def test_predict_uses_the_default_model_and_it_finds_the_human_points_of_a_training_mesh(human_mesh):
+    from schelling_addon.core.meshio import read_val
+    from schelling_addon.core.metrics import auc, indicator
+    from schelling_addon.core.predict import predict_mesh
+    from schelling_addon.core.schelling import schelling_points
+
+    pred = predict_mesh(human_mesh)
+    assert pred.method == load_model(default_model_path()).name and not pred.method.startswith("interim")
+    sd = read_val(DATA / "9.val", human_mesh.n_vertices)
+    sp = schelling_points(human_mesh, sd)
+    interim = predict_mesh(human_mesh, interim=True)
+    lab = indicator(human_mesh.n_vertices, sp)
+    assert auc(lab, pred.distribution) > max(0.9, auc(lab, interim.distribution))
+    assert np.corrcoef(pred.distribution, sd)[0, 1] > 0.6
+    assert pred.distribution.dtype == np.float32 and 0 <= pred.distribution.min() <= pred.distribution.max() <= 1
+
+
+# --- commands -----------------------------------------------------------------------------------------
+def _run(*args, timeout=900):
+    return subprocess.run([sys.executable, str(ROOT / "headless" / "run.py"), *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def small_data(tmp_path_factory):
+    """Four small real meshes (two classes) with their human distributions, and a classes CSV."""
+    import shutil
+
+    d = tmp_path_factory.mktemp("small")
+    (d / "m").mkdir()
+    (d / "l").mkdir()
+    keys = {"125": "Octopus", "121": "Octopus", "353": "Bearing", "342": "Bearing"}
+    for k in keys:
+        shutil.copy(SHREC / "meshes" / f"{k}.off", d / "m")
+        shutil.copy(SHREC / "distributions" / f"{k}.val", d / "l")
+    (d / "classes.csv").write_text("mesh,class\n" + "".join(f"{k},{c}\n" for k, c in keys.items()))
+    return d
+
+
+def test_train_then_evaluate_commands_end_to_end(small_data, tmp_path):
+    d = small_data
+    model = tmp_path / "m.npz"
+    r = _run("train", "--meshes", d / "m", "--labels", d / "l", "--classes", d / "classes.csv",
+             "--out", model, "--cache", d / "cache", "--kind", "tree", "--print-tree")
+    assert r.returncode == 0, r.stderr
+    assert "<=" in r.stdout and model.is_file()
+    m = load_model(model)
+    assert m.info["meshes"] == ["121", "125", "342", "353"] and m.regressor.kind == "tree"
+
+    out = tmp_path / "eval.json"
+    fig = tmp_path / "fig9.png"
+    r = _run("evaluate", "--meshes", d / "m", "--labels", d / "l", "--classes", d / "classes.csv",
+             "--protocol", "outclass", "--kind", "tree", "--cache", d / "cache", "--out", out, "--figure", fig)
+    assert r.returncode == 0, r.stderr
+    assert "Table 2" in r.stdout and "Regression OutClass" in r.stdout
+    res = json.loads(out.read_text())
+    assert res["meshes"] == 4 and res["classes"] == 2 and set(res["per_mesh"]) == {"121", "125", "342", "353"}
+    for key in ("nig", "auc", "lcc", "nss", "points"):
+        assert np.isfinite(res["mean"][key])
+    assert 0.5 < res["mean"]["auc"] <= 1.0
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    t = res["figure9"]["fraction"]
+    assert all(a <= b for a, b in zip(t, t[1:]))  # a cumulative curve
+
+    # the fixed trained model scored on its own training meshes does better than held-out training
+    out2 = tmp_path / "fixed.json"
+    r = _run("evaluate", "--meshes", d / "m", "--labels", d / "l", "--classes", d / "classes.csv",
+             "--model", model, "--cache", d / "cache", "--out", out2)
+    assert r.returncode == 0, r.stderr
+    fixed = json.loads(out2.read_text())
+    assert fixed["protocol"] == "fixed-model" and fixed["mean"]["lcc"] > res["mean"]["lcc"]
+
+
+def test_train_refuses_a_non_npz_output_and_missing_labels_in_one_line(small_data, tmp_path):
+    d = small_data
+    r = _run("train", "--meshes", d / "m", "--labels", d / "l", "--out", tmp_path / "m.pkl")
+    assert r.returncode != 0 and ".npz" in r.stderr and not (tmp_path / "m.pkl").exists()
+    r = _run("train", "--meshes", d / "m", "--labels", tmp_path, "--out", tmp_path / "m.npz")
+    assert r.returncode != 0 and "no meshes with labels" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
