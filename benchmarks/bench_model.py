@@ -71,7 +71,9 @@ def main(argv=None) -> int:
     ap.add_argument("--classes", default=str(DATA / "classes.csv"))
     ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
     ap.add_argument("--configs", nargs="+", default=["boosting", "forest", "tree", "model_tree"])
-    ap.add_argument("--protocols", nargs="+", default=["outclass", "inclass"], choices=["outclass", "inclass"])
+    ap.add_argument("--protocols", nargs="+", default=["outclass", "inclass"], choices=["outclass", "inclass", "all"])
+    ap.add_argument("--part", default=None, metavar="I/N",
+                    help="predict only every N-th held-out mesh from the I-th (0-based), to split a run")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None, help="JSON file for all results")
     ap.add_argument("--save-predictions", metavar="DIR", default=None,
@@ -86,6 +88,10 @@ def main(argv=None) -> int:
     classes = {e.key: e.cls for e in examples}
     print(f"{len(examples)} meshes, {len(set(classes.values()))} classes, {examples[0].X.shape[1]} features, "
           f"loaded in {time.perf_counter() - t0:.0f} s", flush=True)
+    held_out = None
+    if args.part:
+        i, n = map(int, args.part.split("/"))
+        held_out = [e.key for e in examples][i::n]
     name, gain = best_single(examples)
     print(f"best single feature column: {name} NIG {gain:.3f} (paper's best single property {PAPER['best_single_property']})")
     results = {"best_single": {"feature": name, "nig": gain}, "runs": []}
@@ -96,7 +102,7 @@ def main(argv=None) -> int:
         for protocol in args.protocols:
             t1 = time.perf_counter()
             preds = leave_one_out(examples, lambda: make_regressor(kind, random_state=args.seed, **params),
-                                  protocol, seed=args.seed, symmetrize=sym)
+                                  protocol, seed=args.seed, symmetrize=sym, held_out=held_out)
             per_mesh = {e.key: mesh_scores(e.mesh, e.sd, e.sp, preds[e.key]) for e in examples if e.key in preds}
             if args.save_predictions:
                 import numpy as np

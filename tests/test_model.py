@@ -154,6 +154,32 @@ def test_inclass_leave_one_out_trains_on_the_class_mate_only(examples):
         assert rows <= {r.tobytes() for r in mate.X.astype(np.float64)}
 
 
+def test_all_protocol_trains_on_every_other_mesh_and_held_out_splits_a_run(examples):
+    from schelling_addon.core.training import leave_one_out
+
+    fitted = []
+
+    class Recorder:
+        def fit(self, X, y, sample_weight=None):
+            fitted.append({r.tobytes() for r in np.asarray(X, np.float64)})
+            return self
+
+        def predict(self, X):
+            return np.zeros(len(X))
+
+    preds = leave_one_out(examples, Recorder, "all", symmetrize=False, held_out=["125", "52"])
+    assert sorted(preds) == ["125", "52"] and len(fitted) == 2
+    by_key = {e.key: {r.tobytes() for r in e.X.astype(np.float64)} for e in examples}
+    order = [e.key for e in examples if e.key in ("125", "52")]
+    for key, rows in zip(order, fitted):
+        assert not (rows & by_key[key])
+        mate = next(o.key for o in examples if o.cls == next(e.cls for e in examples if e.key == key) and o.key != key)
+        assert rows & by_key[mate]  # class mates are in the training set
+        assert all(rows & by_key[o] for o in by_key if o != key)
+    with pytest.raises(ValueError, match="protocol must be one of"):
+        leave_one_out(examples, Recorder, "everything")
+
+
 def test_a_model_learned_on_two_classes_ranks_the_third_classs_points(examples):
     """A real OutClass check on real meshes: trained on two other classes only (four meshes, curvature and
     symmetry features), the model still ranks a class's human Schelling points above chance (measured:
@@ -263,3 +289,61 @@ def test_train_refuses_a_non_npz_output_and_missing_labels_in_one_line(small_dat
     r = _run("train", "--meshes", d / "m", "--labels", tmp_path, "--out", tmp_path / "m.npz")
     assert r.returncode != 0 and "no meshes with labels" in r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+
+
+# --- the Blender side: the preference "Model file" ----------------------------------------------------
+@pytest.fixture
+def enabled_addon():
+    """The add-on enabled as Blender enables it (so its preferences exist), on an empty scene."""
+    import os
+
+    import addon_utils
+    import bpy
+
+    import schelling_addon
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # the package is imported already: tell addon_utils so, or it reloads it ("module changed on disk")
+    schelling_addon.__time__ = os.path.getmtime(schelling_addon.__file__)
+    addon_utils.enable("schelling_addon", default_set=True, handle_error=None)
+    yield bpy.context.preferences.addons["schelling_addon"].preferences
+    addon_utils.disable("schelling_addon", default_set=True)
+
+
+def test_predict_operator_uses_the_model_file_of_the_preferences(enabled_addon, tmp_path, human_mesh):
+    import bpy
+
+    from schelling_addon import attributes
+    from schelling_addon.core.predict import predict_mesh
+    from schelling_addon.mesh_data import mesh_from_object, new_mesh_object
+
+    # a small real model: a tree on curvature features, trained on mesh 9's human distribution
+    from schelling_addon.core.features import feature_matrix
+    from schelling_addon.core.meshio import read_val
+    from schelling_addon.core.properties import compute_properties
+
+    props = compute_properties(human_mesh, ["MinCurv", "MaxCurv"])
+    X, names = feature_matrix(human_mesh, {k: props.values[k] for k in ("MinCurv", "MaxCurv")})
+    sd = read_val(DATA / "9.val", human_mesh.n_vertices)
+    reg = SchellingRegressor(kind="tree", max_depth=5, min_samples_leaf=20).fit(X, sd)
+    path = tmp_path / "curv.npz"
+    save_model(path, MeshModel(reg, names, symmetrize=False, name="curvature-tree"))
+
+    obj = new_mesh_object("nine", human_mesh.vertices, human_mesh.faces)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    enabled_addon.model_path = str(path)
+    assert bpy.ops.schelling.predict() == {"FINISHED"}
+    got = attributes.read_float(obj.data)
+    want = predict_mesh(mesh_from_object(obj), model=load_model(path), k=0).distribution
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    default = predict_mesh(human_mesh, k=0).distribution
+    assert not np.allclose(got, default, atol=1e-3)  # not the shipped model's answer
+
+    # a file that is not a model: a clear error, nothing written over the earlier result
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a model")
+    enabled_addon.model_path = str(bad)
+    with pytest.raises(RuntimeError, match="bad.npz"):
+        bpy.ops.schelling.predict()
+    np.testing.assert_allclose(attributes.read_float(obj.data), got, atol=0)

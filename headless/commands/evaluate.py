@@ -1,7 +1,8 @@
 """Evaluate Schelling-distribution prediction by leave-one-out, as the paper's Table 2 (section 6).
 
 Protocols: inclass (each mesh predicted by a model trained on the other meshes of its class; meshes alone
-in their class are skipped) and outclass (trained only on meshes of other classes).  Per mesh: normalised
+in their class are skipped), outclass (trained only on meshes of other classes) and all (trained on every
+other mesh: how the shipped model, trained on all the data, does on a new mesh of a class it knows).  Per mesh: normalised
 information gain of S_P given the prediction in 20 equal-count bins, (H - H|bins) / H; AUC of S_P; LCC
 (Pearson with S_D); NSS; and the fraction of the 14 greedy predicted points (D = 0.05) within 0.05R of a
 human Schelling point.  Means are taken per class, then over classes.  The best single property (the
@@ -27,7 +28,9 @@ def add_arguments(p):
     p.add_argument("--meshes", required=True, metavar="DIR", help="folder of meshes <stem>.off")
     p.add_argument("--labels", required=True, metavar="DIR", help="folder of distributions <stem>.val")
     p.add_argument("--classes", required=True, metavar="CSV", help="mesh classes (mesh,class)")
-    p.add_argument("--protocol", choices=["inclass", "outclass"], default="outclass")
+    p.add_argument("--protocol", choices=["inclass", "outclass", "all"], default="outclass",
+                   help="outclass: trained on other classes only; inclass: on the other meshes of the class; "
+                        "all: on every other mesh (a new mesh of a known class)")
     p.add_argument("--out", required=True, metavar="FILE.json", help="per-mesh and mean metrics")
     p.add_argument("--cache", metavar="DIR", help="property cache folder")
     p.add_argument("--kind", default=DEFAULT_CONFIG["kind"], choices=["boosting", "forest", "tree", "model_tree"])
@@ -39,7 +42,8 @@ def add_arguments(p):
 def run(args) -> int:
     import numpy as np
 
-    from schelling_addon.core.evaluation import METRICS, class_means, consistency_curve, mesh_scores
+    from schelling_addon.core.evaluation import class_means, consistency_curve, mesh_scores, point_distances
+    from schelling_addon.core.schelling import POINTS_D, POINTS_K, greedy_points
     from schelling_addon.core.files import atomic_write_json
     from schelling_addon.core.metrics import indicator, information_gain
     from schelling_addon.core.model import load_model
@@ -73,27 +77,36 @@ def run(args) -> int:
     gains = np.mean([np.mean(v, axis=0) for v in by_class.values()], axis=0)
     best = int(np.argmax(gains))
     t, curve = consistency_curve(per_mesh, classes)
+    # Figure 9's lower curve: the greedy points of the best single property, scored the same way
+    single = {e.key: {"point_distances": point_distances(
+        e.mesh, greedy_points(e.mesh, e.X[:, best], k=POINTS_K, separation=POINTS_D), e.sp).tolist()}
+        for e in scored}
+    _, single_curve = consistency_curve(single, classes)
 
     result = {
         "method": method, "protocol": args.protocol if not args.model else "fixed-model",
         "meshes": len(per_mesh), "classes": len(per_class), "mean": overall, "per_class": per_class,
         "per_mesh": per_mesh,
-        "best_single_property": {"feature": names[best], "nig": float(gains[best])},
-        "figure9": {"thresholds": t.tolist(), "fraction": curve.tolist()},
+        "best_single_property": {"feature": names[best], "nig": float(gains[best]),
+                                 "points": float(np.interp(0.05, t, single_curve))},  # class-averaged
+        "figure9": {"thresholds": t.tolist(), "fraction": curve.tolist(),
+                    "best_single_property": single_curve.tolist()},
         "paper": PAPER, "seconds": round(time.perf_counter() - t0, 1),
     }
     atomic_write_json(args.out, result)
-    label = {"inclass": "InClass", "outclass": "OutClass"}.get(result["protocol"], "model")
+    label = {"inclass": "InClass", "outclass": "OutClass", "all": "all others"}.get(result["protocol"], "model")
     print(f"Table 2 ({len(per_mesh)} meshes, {len(per_class)} classes; information gain x1000 as the paper)")
     print(f"  {'method':<34} {'IG':>6} {'AUC':>6} {'LCC':>6} {'NSS':>6} {'pts':>6}")
     print(f"  {'Regression ' + label:<34} {overall['nig'] * 1000:6.0f} {overall['auc']:6.3f} {overall['lcc']:6.3f} "
           f"{overall['nss']:6.2f} {overall['points']:6.2f}")
-    print(f"  {'best single ' + names[best]:<34} {gains[best] * 1000:6.0f}")
+    print(f"  {'best single ' + names[best]:<34} {gains[best] * 1000:6.0f} {'':>6} {'':>6} {'':>6} "
+          f"{result['best_single_property']['points']:6.2f}")
     if result["protocol"] in PAPER:
         print(f"  {'paper: Regression ' + label:<34} {PAPER[result['protocol']] * 1000:6.0f}")
     print(f"  {'paper: best single (GaussCurv)':<34} {PAPER['best_single_property'] * 1000:6.0f}")
     if args.figure:
-        _figure9(args.figure, t, curve, label)
+        figure9(args.figure, t, {f"predicted points ({label})": curve,
+                                 f"greedy points of {names[best]}": single_curve})
     log(f"evaluate: wrote {args.out} in {result['seconds']:.0f} s")
     return 0
 
@@ -106,7 +119,9 @@ def _columns(e, feature_names):
     return e.X[:, [index[n] for n in feature_names]]
 
 
-def _figure9(path, t, curve, label):
+def figure9(path, t, curves: dict):
+    """Figure 9 as a PNG: for each labelled curve, the fraction of points within each normalised distance
+    of the nearest human Schelling point (the first curve is drawn strongest)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -114,14 +129,16 @@ def _figure9(path, t, curve, label):
 
     from schelling_addon.core.files import atomic_path
 
-    fig, ax = plt.subplots(figsize=(5, 3.6), dpi=120)
-    ax.plot(t, curve, color="#c1272d", lw=2, label=f"predicted points ({label})")
-    ax.axvline(0.05, color="grey", lw=0.8, ls="--")
-    ax.set_xlabel("normalised geodesic distance to the nearest human Schelling point")
-    ax.set_ylabel("fraction of predicted points")
+    fig, ax = plt.subplots(figsize=(5.6, 3.8), dpi=120)
+    styles = [dict(color="#c1272d", lw=2.2), dict(color="#555555", lw=1.4, ls="--"), dict(color="#2e5b8c", lw=1.4)]
+    for (name, curve), style in zip(curves.items(), styles * 3):
+        ax.plot(t, curve, label=name, **style)
+    ax.axvline(0.05, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel("distance to the nearest human Schelling point / R")
+    ax.set_ylabel("fraction of the 14 points")
     ax.set_ylim(0, 1)
     ax.set_xlim(t[0], t[-1])
-    ax.legend(loc="lower right", frameon=False)
+    ax.legend(loc="lower right", frameon=False, fontsize=8)
     ax.set_title("Figure 9: consistency of predicted points")
     fig.tight_layout()
     with atomic_path(Path(path), suffix=".png") as tmp:

@@ -27,13 +27,13 @@ from .properties import PROPERTY_NAMES
 from .schelling import schelling_points
 
 __all__ = ["DEFAULT_CONFIG", "Example", "read_classes", "load_examples", "training_rows", "make_regressor",
-           "fit_mesh_model", "leave_one_out"]
+           "fit_mesh_model", "leave_one_out", "PROTOCOLS"]
 
 #: the shipped learner and its settings (chosen by ``benchmarks/bench_model.py``; see docs/model.md)
 DEFAULT_CONFIG = {
     "kind": "boosting",
     "params": {
-        "boosting": {"max_iter": 150, "learning_rate": 0.1, "min_samples_leaf": 40, "max_leaf_nodes": 31},
+        "boosting": {"max_iter": 400, "learning_rate": 0.05, "min_samples_leaf": 40, "max_leaf_nodes": 31},
         "forest": {"n_estimators": 100, "min_samples_leaf": 20, "max_features": 0.3},
         "tree": {"max_depth": 8, "min_samples_leaf": 40},
         "model_tree": {"max_depth": 5, "min_samples_leaf": 200, "linear_features": 8},
@@ -41,6 +41,7 @@ DEFAULT_CONFIG = {
     "symmetrize": True,
 }
 
+PROTOCOLS = ("outclass", "inclass", "all")  #: leave-one-out protocols (:func:`leave_one_out`)
 SAMPLE_FLOOR = 0.02  # S_D above this is always a training row
 NEGATIVES_PER_MESH = 3000
 
@@ -176,15 +177,17 @@ def fit_mesh_model(examples, kind: str | None = None, symmetrize: bool | None = 
 
 
 def leave_one_out(examples, make_model=None, protocol: str = "outclass", seed: int = 0, progress=None,
-                  symmetrize: bool | None = None) -> dict:
+                  symmetrize: bool | None = None, held_out=None) -> dict:
     """Predictions for every example from a model trained without it.
 
     ``make_model()`` returns a fresh estimator with ``fit(X, y, sample_weight)`` and ``predict(X)``
     (default :func:`make_regressor`); predictions are post-processed as :class:`.model.MeshModel` does
     (symmetrised when ``symmetrize``, default ``DEFAULT_CONFIG``; clipped to [0, 1]).
     OutClass trains one model per class (on all other classes) and uses it for each mesh of the class;
-    InClass trains per mesh on the other meshes of its class (meshes alone in their class are skipped).
-    Returns ``{key: prediction}``.
+    InClass trains per mesh on the other meshes of its class (meshes alone in their class are skipped);
+    ``all`` trains per mesh on every other mesh, class mates included: what the shipped model, trained on
+    all the data, meets on a new mesh of a class it knows.  ``held_out``: only these keys are predicted
+    (to split a run over processes).  Returns ``{key: prediction}``.
     """
     from .model import MeshModel
 
@@ -195,14 +198,17 @@ def leave_one_out(examples, make_model=None, protocol: str = "outclass", seed: i
         return MeshModel(model, e.names, symmetrize=sym).predict_features(e.X, e.symmetry_map)
 
     protocol = protocol.lower()
-    if protocol not in ("inclass", "outclass"):
-        raise ValueError(f"protocol must be inclass or outclass, got {protocol!r}")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    wanted = None if held_out is None else {str(k) for k in held_out}
     out = {}
     if protocol == "outclass":
         classes = sorted({e.cls for e in examples})
         for i, cls in enumerate(classes):
             train = [e for e in examples if e.cls != cls]
-            test = [e for e in examples if e.cls == cls]
+            test = [e for e in examples if e.cls == cls and (wanted is None or e.key in wanted)]
+            if not test:
+                continue
             if progress:
                 progress(cls, i, len(classes))
             X, y, w, _ = training_rows(train, seed=seed)
@@ -211,7 +217,12 @@ def leave_one_out(examples, make_model=None, protocol: str = "outclass", seed: i
                 out[e.key] = predict(model, e)
     else:
         for i, e in enumerate(examples):
-            train = [o for o in examples if o.cls == e.cls and o is not e]
+            if wanted is not None and e.key not in wanted:
+                continue
+            if protocol == "inclass":
+                train = [o for o in examples if o.cls == e.cls and o is not e]
+            else:
+                train = [o for o in examples if o is not e]
             if not train:
                 continue
             if progress:
