@@ -93,7 +93,8 @@ def main(argv=None) -> int:
         i, n = map(int, args.part.split("/"))
         held_out = [e.key for e in examples][i::n]
     name, gain = best_single(examples)
-    print(f"best single feature column: {name} NIG {gain:.3f} (paper's best single property {PAPER['best_single_property']})")
+    print(f"best single feature column: {name} NIG {gain:.3f} "
+          f"(paper's best single property {PAPER['best_single_property']})")
     results = {"best_single": {"feature": name, "nig": gain}, "runs": []}
     header = f"{'configuration':<44} {'protocol':<9} {'NIG':>6} {'AUC':>6} {'LCC':>6} {'NSS':>6} {'pts':>6} {'s':>6}"
     rows = []

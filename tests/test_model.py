@@ -110,74 +110,64 @@ def test_training_rows_weigh_classes_and_meshes_equally(examples):
         assert (g == i).sum() == (e.sd > SAMPLE_FLOOR).sum() + min(500, (e.sd <= SAMPLE_FLOOR).sum())
 
 
+def _rows(X) -> set:
+    """The rows of ``X`` as a set of bytes, to tell which vertices a model was trained on."""
+    return {r.tobytes() for r in np.asarray(X, np.float64)}
+
+
+class Recorder:
+    """An estimator that remembers the rows of each fit in ``log`` and predicts its fit number / 10."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def fit(self, X, y, sample_weight=None):
+        self.rows = _rows(X)
+        self.log.append(self)
+        self.number = len(self.log)
+        return self
+
+    def predict(self, X):
+        return np.full(len(X), self.number / 10.0)
+
+
 def test_outclass_leave_one_out_never_trains_on_the_held_out_class(examples):
     from schelling_addon.core.training import leave_one_out
 
     seen = []
-
-    class Recorder:
-        def fit(self, X, y, sample_weight=None):
-            self.rows = {r.tobytes() for r in np.asarray(X, np.float64)}
-            seen.append(self)
-            return self
-
-        def predict(self, X):
-            return np.full(len(X), len(seen) / 10.0)
-
-    preds = leave_one_out(examples, Recorder, "outclass", symmetrize=False)
+    preds = leave_one_out(examples, lambda: Recorder(seen), "outclass", symmetrize=False)
     assert sorted(preds) == sorted(e.key for e in examples) and len(seen) == 3
     for e in examples:
         model = seen[int(round(preds[e.key][0] * 10)) - 1]
-        own = {r.tobytes() for r in e.X.astype(np.float64)}
-        mates = {r.tobytes() for o in examples if o.cls == e.cls for r in o.X.astype(np.float64)}
-        others = {r.tobytes() for o in examples if o.cls != e.cls for r in o.X.astype(np.float64)}
-        assert not (model.rows & mates) and own <= mates and model.rows <= others
+        mates = set().union(*(_rows(o.X) for o in examples if o.cls == e.cls))
+        others = set().union(*(_rows(o.X) for o in examples if o.cls != e.cls))
+        assert not (model.rows & mates) and _rows(e.X) <= mates and model.rows <= others
 
 
 def test_inclass_leave_one_out_trains_on_the_class_mate_only(examples):
     from schelling_addon.core.training import leave_one_out
 
     fitted = []
-
-    class Recorder:
-        def fit(self, X, y, sample_weight=None):
-            fitted.append({r.tobytes() for r in np.asarray(X, np.float64)})
-            return self
-
-        def predict(self, X):
-            return np.zeros(len(X))
-
-    leave_one_out(examples, Recorder, "inclass", symmetrize=False)
+    leave_one_out(examples, lambda: Recorder(fitted), "inclass", symmetrize=False)
     assert len(fitted) == len(examples)
-    for e, rows in zip(examples, fitted):
+    for e, model in zip(examples, fitted):
         mate = next(o for o in examples if o.cls == e.cls and o is not e)
-        assert rows <= {r.tobytes() for r in mate.X.astype(np.float64)}
+        assert model.rows <= _rows(mate.X)
 
 
 def test_all_protocol_trains_on_every_other_mesh_and_held_out_splits_a_run(examples):
     from schelling_addon.core.training import leave_one_out
 
     fitted = []
-
-    class Recorder:
-        def fit(self, X, y, sample_weight=None):
-            fitted.append({r.tobytes() for r in np.asarray(X, np.float64)})
-            return self
-
-        def predict(self, X):
-            return np.zeros(len(X))
-
-    preds = leave_one_out(examples, Recorder, "all", symmetrize=False, held_out=["125", "52"])
+    preds = leave_one_out(examples, lambda: Recorder(fitted), "all", symmetrize=False, held_out=["125", "52"])
     assert sorted(preds) == ["125", "52"] and len(fitted) == 2
-    by_key = {e.key: {r.tobytes() for r in e.X.astype(np.float64)} for e in examples}
-    order = [e.key for e in examples if e.key in ("125", "52")]
-    for key, rows in zip(order, fitted):
-        assert not (rows & by_key[key])
-        mate = next(o.key for o in examples if o.cls == next(e.cls for e in examples if e.key == key) and o.key != key)
-        assert rows & by_key[mate]  # class mates are in the training set
-        assert all(rows & by_key[o] for o in by_key if o != key)
+    by_key = {e.key: _rows(e.X) for e in examples}
+    order = [e.key for e in examples if e.key in ("125", "52")]  # held-out meshes are trained in file order
+    for key, model in zip(order, fitted):
+        assert not (model.rows & by_key[key])
+        assert all(model.rows & by_key[o] for o in by_key if o != key)  # class mates included
     with pytest.raises(ValueError, match="protocol must be one of"):
-        leave_one_out(examples, Recorder, "everything")
+        leave_one_out(examples, lambda: Recorder(fitted), "everything")
 
 
 def test_a_model_learned_on_two_classes_ranks_the_third_classs_points(examples):

@@ -2,9 +2,9 @@
 
 Protocols: inclass (each mesh predicted by a model trained on the other meshes of its class; meshes alone
 in their class are skipped), outclass (trained only on meshes of other classes) and all (trained on every
-other mesh: how the shipped model, trained on all the data, does on a new mesh of a class it knows).  Per mesh: normalised
-information gain of S_P given the prediction in 20 equal-count bins, (H - H|bins) / H; AUC of S_P; LCC
-(Pearson with S_D); NSS; and the fraction of the 14 greedy predicted points (D = 0.05) within 0.05R of a
+other mesh: how the shipped model, trained on all the data, does on a new mesh of a class it knows).
+Per mesh: normalised information gain of S_P given the prediction in 20 equal-count bins,
+(H - H|bins) / H; AUC of S_P; LCC (Pearson with S_D); NSS; and the fraction of the 14 greedy predicted points (D = 0.05) within 0.05R of a
 human Schelling point.  Means are taken per class, then over classes.  The best single property (the
 feature column with the highest mean information gain, scored the same way) is reported beside it.
 With --model, that fixed model is scored on every mesh instead (no training).
@@ -43,10 +43,10 @@ def run(args) -> int:
     import numpy as np
 
     from schelling_addon.core.evaluation import class_means, consistency_curve, mesh_scores, point_distances
-    from schelling_addon.core.schelling import POINTS_D, POINTS_K, greedy_points
     from schelling_addon.core.files import atomic_write_json
     from schelling_addon.core.metrics import indicator, information_gain
     from schelling_addon.core.model import load_model
+    from schelling_addon.core.schelling import POINTS_D, POINTS_K, greedy_points
     from schelling_addon.core.training import leave_one_out, load_examples, make_regressor
 
     t0 = time.perf_counter()
