@@ -36,7 +36,8 @@ tuned on ``tune`` and reported on ``test`` too.
 
 ``compare --sources predicted --predictions NPZ --json out.json`` runs the predicted arm alone with
 OutClass leave-one-out predictions (``bench_model.py --save-predictions``); ``--model PATH`` (or nothing:
-the shipped model) predicts instead, optimistically on the meshes the shipped model was trained on.  ``pymeshlab`` is a benchmark-only dependency (``benchmarks/requirements.txt``);
+the shipped model) predicts instead, optimistically on the meshes the shipped model was trained on.
+``pymeshlab`` is a benchmark-only dependency (``benchmarks/requirements.txt``);
 without it the MeshLab arms are skipped.  ``bpy`` must be imported before ``pymeshlab``: the two ship
 clashing Embree libraries.
 """

@@ -27,7 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 DATA = ROOT.parent / "shared" / "data" / "shrec07"
-PAPER = {"inclass": 0.341, "outclass": 0.257, "best_single_property": 0.211}
 
 
 def parse_config(text: str):
@@ -53,25 +52,23 @@ def parse_config(text: str):
 def best_single(examples):
     import numpy as np
 
-    from schelling_addon.core.metrics import indicator, information_gain
+    from schelling_addon.core.evaluation import column_gains
 
-    by_class: dict = {}
-    for e in examples:
-        lab = indicator(e.mesh.n_vertices, e.sp)
-        by_class.setdefault(e.cls, []).append([information_gain(lab, e.X[:, j]) for j in range(e.X.shape[1])])
-    gains = np.mean([np.mean(v, axis=0) for v in by_class.values()], axis=0)
+    gains = column_gains(examples)
     j = int(np.argmax(gains))
     return examples[0].names[j], float(gains[j])
 
 
 def main(argv=None) -> int:
+    from schelling_addon.core.training import PROTOCOLS
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", default=str(DATA / "meshes"))
     ap.add_argument("--labels", default=str(DATA / "distributions"))
     ap.add_argument("--classes", default=str(DATA / "classes.csv"))
     ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
     ap.add_argument("--configs", nargs="+", default=["boosting", "forest", "tree", "model_tree"])
-    ap.add_argument("--protocols", nargs="+", default=["outclass", "inclass"], choices=["outclass", "inclass", "all"])
+    ap.add_argument("--protocols", nargs="+", default=["outclass", "inclass"], choices=PROTOCOLS)
     ap.add_argument("--part", default=None, metavar="I/N",
                     help="predict only every N-th held-out mesh from the I-th (0-based), to split a run")
     ap.add_argument("--seed", type=int, default=0)
@@ -80,7 +77,7 @@ def main(argv=None) -> int:
                     help="also write each run's held-out predictions as DIR/<config>-<protocol>.npz")
     args = ap.parse_args(argv)
 
-    from schelling_addon.core.evaluation import class_means, mesh_scores
+    from schelling_addon.core.evaluation import PAPER, class_means, mesh_scores
     from schelling_addon.core.training import leave_one_out, load_examples, make_regressor
 
     t0 = time.perf_counter()

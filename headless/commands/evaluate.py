@@ -4,8 +4,8 @@ Protocols: inclass (each mesh predicted by a model trained on the other meshes o
 in their class are skipped), outclass (trained only on meshes of other classes) and all (trained on every
 other mesh: how the shipped model, trained on all the data, does on a new mesh of a class it knows).
 Per mesh: normalised information gain of S_P given the prediction in 20 equal-count bins,
-(H - H|bins) / H; AUC of S_P; LCC (Pearson with S_D); NSS; and the fraction of the 14 greedy predicted points (D = 0.05) within 0.05R of a
-human Schelling point.  Means are taken per class, then over classes.  The best single property (the
+(H - H|bins) / H; AUC of S_P; LCC (Pearson with S_D); NSS; and the fraction of the 14 greedy predicted
+points (D = 0.05) within 0.05R of a human Schelling point.  Means are taken per class, then over classes.  The best single property (the
 feature column with the highest mean information gain, scored the same way) is reported beside it.
 With --model, that fixed model is scored on every mesh instead (no training).
 """
@@ -18,17 +18,13 @@ from pathlib import Path
 HELP = "leave-one-out evaluation (Table 2, Figure 9)"
 BATCH = False
 
-#: the paper's Table 2 (information gain x1000) and Table 1's best single property, for comparison
-PAPER = {"inclass": 0.341, "outclass": 0.257, "best_single_property": 0.211}
-
-
 def add_arguments(p):
-    from schelling_addon.core.training import DEFAULT_CONFIG
+    from schelling_addon.core.training import DEFAULT_CONFIG, PROTOCOLS
 
     p.add_argument("--meshes", required=True, metavar="DIR", help="folder of meshes <stem>.off")
     p.add_argument("--labels", required=True, metavar="DIR", help="folder of distributions <stem>.val")
     p.add_argument("--classes", required=True, metavar="CSV", help="mesh classes (mesh,class)")
-    p.add_argument("--protocol", choices=["inclass", "outclass", "all"], default="outclass",
+    p.add_argument("--protocol", choices=PROTOCOLS, default="outclass",
                    help="outclass: trained on other classes only; inclass: on the other meshes of the class; "
                         "all: on every other mesh (a new mesh of a known class)")
     p.add_argument("--out", required=True, metavar="FILE.json", help="per-mesh and mean metrics")
@@ -42,9 +38,9 @@ def add_arguments(p):
 def run(args) -> int:
     import numpy as np
 
-    from schelling_addon.core.evaluation import class_means, consistency_curve, mesh_scores, point_distances
+    from schelling_addon.core.evaluation import (PAPER, class_means, column_gains, consistency_curve, mesh_scores,
+                                                 point_distances)
     from schelling_addon.core.files import atomic_write_json
-    from schelling_addon.core.metrics import indicator, information_gain
     from schelling_addon.core.model import load_model
     from schelling_addon.core.schelling import POINTS_D, POINTS_K, greedy_points
     from schelling_addon.core.training import leave_one_out, load_examples, make_regressor
@@ -68,13 +64,8 @@ def run(args) -> int:
 
     # the best single property, scored on the same meshes with the same averaging
     names = examples[0].names
-    gains = np.zeros(len(names))
     scored = [e for e in examples if e.key in preds]
-    by_class: dict = {}
-    for e in scored:
-        lab = indicator(e.mesh.n_vertices, e.sp)
-        by_class.setdefault(e.cls, []).append([information_gain(lab, e.X[:, j]) for j in range(len(names))])
-    gains = np.mean([np.mean(v, axis=0) for v in by_class.values()], axis=0)
+    gains = column_gains(scored)
     best = int(np.argmax(gains))
     t, curve = consistency_curve(per_mesh, classes)
     # Figure 9's lower curve: the greedy points of the best single property, scored the same way

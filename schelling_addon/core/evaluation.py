@@ -18,7 +18,11 @@ from .mesh import Mesh
 from .metrics import auc, indicator, information_gain, lcc, nss
 from .schelling import POINTS_D, POINTS_K, greedy_points
 
-__all__ = ["METRICS", "CONSISTENCY_RADIUS", "mesh_scores", "point_distances", "class_means", "consistency_curve"]
+__all__ = ["METRICS", "CONSISTENCY_RADIUS", "PAPER", "mesh_scores", "point_distances", "class_means",
+           "consistency_curve", "column_gains"]
+
+#: the paper's Table 2 (normalised information gain) and Table 1's best single property, for comparison
+PAPER = {"inclass": 0.341, "outclass": 0.257, "best_single_property": 0.211}
 
 METRICS = ("nig", "auc", "lcc", "nss", "points")
 CONSISTENCY_RADIUS = 0.05  #: a point within this many R of a Schelling point is "consistent" (section 5A)
@@ -76,3 +80,13 @@ def consistency_curve(per_mesh: dict, classes: dict, thresholds=None) -> tuple[n
         by_class.setdefault(classes.get(key, "?"), []).append(frac)
     curves = [np.mean(v, axis=0) for v in by_class.values()]
     return t, (np.mean(curves, axis=0) if curves else np.zeros(len(t)))
+
+
+def column_gains(examples) -> np.ndarray:
+    """Normalised information gain of S_P given each feature column of ``examples`` (``training.Example``),
+    averaged per class, then over classes: how the best single property is found (Tables 1 and 2)."""
+    by_class: dict = {}
+    for e in examples:
+        lab = indicator(e.mesh.n_vertices, e.sp)
+        by_class.setdefault(e.cls, []).append([information_gain(lab, e.X[:, j]) for j in range(e.X.shape[1])])
+    return np.mean([np.mean(v, axis=0) for v in by_class.values()], axis=0)
