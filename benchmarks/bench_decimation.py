@@ -79,6 +79,9 @@ RATIOS = (0.1, 0.05, 0.02)
 SOURCES = ("human", "predicted")
 RADII = (0.03, 0.05, 0.1)  #: salient-region radii recorded (issue 9's measure is 0.05R)
 TARGET_SALIENT, TARGET_WHOLE = 0.70, 1.15  #: issue 9: salient error >= 30 % lower, whole error <= 15 % higher
+#: errors below this (in R) are floating-point noise: a flat CAD part (table 152, 10 %) decimates with salient
+#: errors of 1e-7 R, and the ratio of two such errors says nothing; the robust summary floors both errors here
+NOISE_FLOOR = 1e-5
 RAW_BLENDER = dict(spread=0.0, gamma=2.0, factor=300.0)  #: issue 9's first-pass mapping, for reference
 #: MeshLab's best mapping (``tune --tool meshlab``): quality = spread saliency ** (MESHLAB_GAMMA / 2)
 MESHLAB_SPREAD, MESHLAB_GAMMA = 0.04, 3.0
@@ -284,6 +287,20 @@ def summarise(rows, predictor="", mapping=None):
                      f"{_mean(rows, arm, source, r, half, 'whole_ratio')[0]:.3f}" for r in RATIOS]
             if _mean(rows, arm, source, RATIOS[0], half, "sal_ratio")[1]:
                 print(f"| {LABEL[arm]} | {source} | " + " | ".join(cells) + " |")
+    print(f"\nRobustness (all meshes), weighted / unweighted salient error per mesh: the mean with both errors "
+          f"floored at {NOISE_FLOOR:g} R; the median; the ratio of the mean errors:")
+    for source, arm in itertools.product(sources, arms):
+        cells = []
+        for ratio in RATIOS:
+            rr = [r for r in rows if (r["arm"], r["source"], r["ratio"]) == (arm, source, ratio)]
+            if not rr:
+                break
+            w = np.array([r["salient"] for r in rr])
+            u = w / np.array([r["sal_ratio"] for r in rr])
+            cells.append(f"{ratio:.0%}: {np.mean(np.maximum(w, NOISE_FLOOR) / np.maximum(u, NOISE_FLOOR)):.3f} "
+                         f"{np.median(w / u):.3f} {w.mean() / u.mean():.3f}")
+        if cells:
+            print(f"  {arm:12s} {source:9s} " + "   ".join(cells))
     print("\nThe salient region at other radii (all meshes; weighted / unweighted salient error at "
           + ", ".join(f"{r:g}R" for r in RADII) + "):")
     for source, arm in itertools.product(sources, arms):
@@ -325,7 +342,11 @@ def summarise(rows, predictor="", mapping=None):
             line += (f"; Blender <= MeshLab on {sum(b[k]['salient'] <= ml[k]['salient'] for k in keys)}/{len(keys)}"
                      f"; MeshLab/Blender {np.median([ml[k]['salient'] / b[k]['salient'] for k in keys]):.3f}")
         if "qslim" in by:
-            line += f"; QSlim/Blender {np.median([by['qslim'][k]['salient'] / b[k]['salient'] for k in keys]):.3f}"
+            q = by["qslim"]
+            line += f"; QSlim/Blender {np.median([q[k]['salient'] / b[k]['salient'] for k in keys]):.3f}"
+            if "meshlab" in by:
+                line += (f"; QSlim <= MeshLab on {sum(q[k]['salient'] <= ml[k]['salient'] for k in keys)}/{len(keys)}"
+                         f"; QSlim/MeshLab {np.median([q[k]['salient'] / ml[k]['salient'] for k in keys]):.3f}")
         print(line)
     q = [r["seconds"] for r in rows if r["arm"] == "qslim" and r["source"] == "none" and r["ratio"] == RATIOS[0]]
     if q:

@@ -7,6 +7,10 @@ becomes per-vertex collapse weights (:func:`core.decimation.decimation_weights`)
 vertex group ``schelling_collapse`` (the contract's group ``schelling`` keeps the saliency itself); the
 modifier ``Schelling Decimate`` reads it.  The modifier stays live (non-destructive) unless ``apply``.
 
+:func:`qslim_object` is the other way, destructive: the paper's method (QSlim with saliency-scaled
+quadrics, ``core.qslim``), which protects the salient region more than the modifier can
+(docs/decimation.md); the operator's *Method* chooses it, and it is the headless ``decimate``'s default.
+
 Targets: a ``ratio`` is Blender's own (it counts triangles); a ``faces`` count is reached by a short
 search on the evaluated mesh (Blender re-joins triangles into quads where it can, so the face count is not
 proportional to the ratio) and lands within ``tolerance`` (2 % by default) of the target when the
@@ -24,8 +28,8 @@ from .core.decimation import (DEFAULT_FACTOR, DEFAULT_FLOOR, DEFAULT_GAMMA, DEFA
                               DEFAULT_STRENGTH, decimation_weights, modifier_factor, ratio_for_faces,
                               surface_distances)
 
-__all__ = ["MODIFIER_NAME", "COLLAPSE_GROUP", "decimate_object", "evaluated_face_count", "evaluated_arrays",
-           "mean_edge_length"]
+__all__ = ["MODIFIER_NAME", "COLLAPSE_GROUP", "decimate_object", "qslim_object", "evaluated_face_count",
+           "evaluated_arrays", "mean_edge_length"]
 
 MODIFIER_NAME = "Schelling Decimate"
 COLLAPSE_GROUP = "schelling_collapse"
@@ -88,6 +92,18 @@ def _saliency(obj, saliency):
     return s
 
 
+def _check_target(obj, ratio, faces) -> None:
+    """``ValueError`` (one line) unless ``obj`` is a mesh object in Object Mode and exactly one target is valid."""
+    if obj is None or obj.type != "MESH":
+        raise ValueError(f"{getattr(obj, 'name', obj)!s} is not a mesh object")
+    if obj.mode != "OBJECT":
+        raise ValueError(f"{obj.name}: decimation needs Object Mode (the object is in {obj.mode.title()} Mode)")
+    if (ratio is None) == (faces is None):
+        raise ValueError("give exactly one target: a ratio or a face count")
+    if ratio is not None and not 0.0 < ratio <= 1.0:
+        raise ValueError(f"ratio must be in (0, 1], got {ratio}")
+
+
 def decimate_object(obj, saliency=None, ratio: float | None = None, faces: int | None = None,
                     strength: float = DEFAULT_STRENGTH, apply: bool = False, floor: float = DEFAULT_FLOOR,
                     gamma: float = DEFAULT_GAMMA, factor: float = DEFAULT_FACTOR, tolerance: float = 0.02,
@@ -106,14 +122,7 @@ def decimate_object(obj, saliency=None, ratio: float | None = None, faces: int |
     the live modifier, or None once applied.
     Raises ``ValueError`` with a one-line reason for bad input; the object is then left unchanged.
     """
-    if obj is None or obj.type != "MESH":
-        raise ValueError(f"{getattr(obj, 'name', obj)!s} is not a mesh object")
-    if obj.mode != "OBJECT":
-        raise ValueError(f"{obj.name}: decimation needs Object Mode (the object is in {obj.mode.title()} Mode)")
-    if (ratio is None) == (faces is None):
-        raise ValueError("give exactly one target: a ratio or a face count")
-    if ratio is not None and not 0.0 < ratio <= 1.0:
-        raise ValueError(f"ratio must be in (0, 1], got {ratio}")
+    _check_target(obj, ratio, faces)
     me = obj.data
     faces_before = len(me.polygons)
     if faces_before <= 3:
@@ -203,3 +212,61 @@ def _apply(obj, mod) -> None:
         obj.vertex_groups.remove(vg)
     if "schelling_points" in obj:
         del obj["schelling_points"]  # vertex ids of the mesh before decimation
+
+
+def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | None = None,
+                 strength: float = DEFAULT_STRENGTH, spread: float | None = None, gamma: float | None = None,
+                 floor: float | None = None, progress=None) -> dict:
+    """Replace ``obj``'s mesh by QSlim's saliency-weighted decimation of it (destructive; give one target).
+
+    ``ratio`` keeps that fraction of the triangles, ``faces`` aims at that many (the result is all
+    triangles, so a face is a triangle).  ``saliency`` as in :func:`decimate_object` (default: the
+    ``schelling_sd`` attribute; ignored when ``strength`` is 0: plain QSlim); ``spread``, ``gamma`` and
+    ``floor`` default to QSlim's tuned mapping (``core.qslim.saliency_weights``).  The new mesh keeps the
+    object's transform and material slots, and the Schelling attributes (float, colour, group) where the
+    object had them, carried over from the input vertex each output vertex came from; UV maps, other
+    attributes and vertex-group weights, per-face materials and the extracted points (vertex ids) are
+    not carried.  A live ``Schelling Decimate`` modifier is removed (it would decimate the result again).
+    ``progress(fraction)`` is called about once a second.  Returns ``dict(faces_before, faces_after,
+    ratio)`` (``ratio``: triangles after / before).  Raises ``ValueError`` with a one-line reason for bad
+    input; the object is then left unchanged.
+    """
+    from .core import qslim as cq
+
+    _check_target(obj, ratio, faces)
+    old = obj.data
+    faces_before = len(old.polygons)
+    mesh = mesh_from_object(obj)
+    if mesh.n_faces <= 3:
+        raise ValueError(f"{obj.name}: the mesh has {mesh.n_faces} triangles; QSlim needs more than 3")
+    if faces is not None and not 0 < faces <= mesh.n_faces:
+        raise ValueError(f"face target must be between 1 and {mesh.n_faces} (the triangles), got {faces}")
+    weights = None
+    if strength > 0:
+        mapping = {k: v for k, v in dict(spread=spread, gamma=gamma, floor=floor).items() if v is not None}
+        weights = cq.saliency_weights(mesh, _saliency(obj, saliency), strength=strength, **mapping)
+    target = faces if faces is not None else max(4, int(ratio * mesh.n_faces))
+    (V, F, original), = cq.QSlim(mesh.vertices, mesh.faces, weights).run([target], progress=progress,
+                                                                        with_indices=True)
+    carried = attributes.read_float(old)
+    me = bpy.data.meshes.new(old.name)
+    me.from_pydata(V.tolist(), [], F.tolist())
+    me.update()
+    for mat in old.materials:
+        me.materials.append(mat)
+    name = old.name
+    obj.data = me  # the object keeps its transform
+    if old.users == 0:
+        bpy.data.meshes.remove(old)
+        me.name = name
+    mod = obj.modifiers.get(MODIFIER_NAME)
+    if mod is not None:  # a live saliency modifier would decimate the result again
+        obj.modifiers.remove(mod)
+    vg = obj.vertex_groups.get(COLLAPSE_GROUP)
+    if vg is not None:
+        obj.vertex_groups.remove(vg)
+    if "schelling_points" in obj:
+        del obj["schelling_points"]  # vertex ids of the mesh before decimation
+    if carried is not None:
+        attributes.write_values(obj, np.asarray(carried, dtype=np.float64)[original])
+    return dict(faces_before=faces_before, faces_after=len(F), ratio=len(F) / mesh.n_faces)

@@ -116,6 +116,36 @@ def test_qslim_reaches_targets_and_keeps_a_closed_manifold():
         QSlim(sphere.vertices, sphere.faces, weights=np.ones(3))
 
 
+def test_one_edge_solve_matches_the_batched_one():
+    from schelling_addon.core.qslim import _optimal, _optimal_one, _plane_quadrics
+
+    rng = np.random.default_rng(4)
+    n = rng.normal(size=(60, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    planes = _plane_quadrics(n, rng.normal(size=60), rng.random(60))
+    Q = np.stack([planes[3 * i:3 * i + 3].sum(axis=0) for i in range(20)])  # three planes: a corner, solvable
+    Q[:5] = planes[:5] + planes[5:10]  # two planes: a crease, singular
+    Q[5:8] = 0.0  # nothing at all
+    pa, pb = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    x, cost = _optimal(Q, pa, pb)
+    for i in range(20):
+        xi, ci = _optimal_one(Q[i].tolist(), pa[i].tolist(), pb[i].tolist())
+        assert np.allclose(xi, x[i], atol=1e-9) and ci == pytest.approx(cost[i], abs=1e-12)
+
+
+def test_qslim_reports_progress_and_where_each_vertex_came_from(human_mesh):
+    calls = []
+    (V, F, original), = QSlim(human_mesh.vertices, human_mesh.faces).run([500], progress=calls.append,
+                                                                         with_indices=True)
+    assert len(F) <= 500 and len(original) == len(V) == len(np.unique(F))
+    assert len(np.unique(original)) == len(original) and original.max() < human_mesh.n_vertices
+    assert len(calls) >= 2 and calls == sorted(calls) and 0.0 <= calls[0] and calls[-1] <= 1.0
+    # a surviving vertex sits near where it started: within an edge of the decimated mesh
+    moved = np.linalg.norm(V - human_mesh.vertices[original], axis=1)
+    edge = np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1).mean()
+    assert np.median(moved) < 0.5 * edge and np.mean(moved < edge) > 0.9
+
+
 def test_paper_weighting_keeps_salient_detail(human_mesh, human_sd):
     sal = salient_region(human_mesh, human_sd)
     target = human_mesh.n_faces // 10

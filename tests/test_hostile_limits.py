@@ -148,6 +148,9 @@ def test_operator_refuses_a_million_vertices_at_once(addon, clean_scene, monkeyp
     assert "huge: 1,050,625 vertices is above the limit of 300,000" in text and "GB of memory" in text
     assert "Decimate a copy first" in text and "\n" not in text.strip()
     assert attributes.FLOAT_ATTR not in obj.data.attributes
+    with pytest.raises(RuntimeError, match="above the limit of 300,000: qslim would take"):
+        bpy.ops.schelling.decimate(method="QSLIM", ratio=0.5, strength=0.0)
+    assert len(obj.data.vertices) == 1_050_625
 
 
 def test_operator_predicts_on_a_decimated_copy_and_keeps_the_original(addon, clean_scene, monkeypatch):
@@ -177,9 +180,27 @@ def test_decimate_refuses_a_mesh_above_the_limit_before_predicting(tmp_path):
     rec = json.loads((tmp_path / "d" / "decimate-summary.json").read_text())["meshes"][0]
     assert rec["status"] == "failed" and "2,639 vertices is above the limit of 1,000" in rec["error"]
     assert not (tmp_path / "d" / "9.ply").exists()
-    # without a saliency to predict, the limit on prediction does not apply
-    r = _run("decimate", DATA / "9.off", "--ratio", "0.5", "--saliency", "none", "--out", tmp_path / "n",
+    # without a saliency to predict, QSlim (the default method, Python) still has the limit, with its own
+    # estimate and the way out; Blender's modifier does not need one
+    r = _run("decimate", DATA / "9.off", "--ratio", "0.5", "--saliency", "none", "--out", tmp_path / "q",
              "--max-vertices", "1000", env={ENV_MAX_VERTICES: "0"})
+    assert r.returncode == 1
+    rec = json.loads((tmp_path / "q" / "decimate-summary.json").read_text())["meshes"][0]
+    assert "2,639 vertices is above the limit of 1,000: qslim would take about" in rec["error"]
+    assert "--method modifier" in rec["error"] and not (tmp_path / "q" / "9.ply").exists()
+    r = _run("decimate", DATA / "9.off", "--ratio", "0.5", "--saliency", "none", "--method", "modifier",
+             "--out", tmp_path / "n", "--max-vertices", "1000", env={ENV_MAX_VERTICES: "0"})
     assert r.returncode == 0, r.stderr
     rec = json.loads((tmp_path / "n" / "decimate-summary.json").read_text())["meshes"][0]
     assert rec["warnings"] == [] and (tmp_path / "n" / "9.ply").exists()
+
+
+def test_qslim_estimate_and_refusal():
+    assert steps_for("qslim") == ["qslim"]
+    est = [estimate(n, "qslim") for n in (10_000, 42_194, 168_770, MILLION)]
+    assert all(a.seconds < b.seconds and a.megabytes < b.megabytes for a, b in zip(est, est[1:]))
+    assert 3 < est[1].seconds < 15 and 60 < est[2].seconds < 300  # measured 7.1 s and 136 s
+    assert 1.2 * 1024 < est[2].megabytes < 2.2 * 1024  # measured 1.6 GB
+    with pytest.raises(SizeLimitError, match="use Blender's Decimate modifier instead"):
+        check_size(MILLION, "qslim", limit=DEFAULT_MAX_VERTICES, name="big")
+    assert check_size(200_000, "qslim", limit=DEFAULT_MAX_VERTICES, memory_mb=None).seconds < 600  # 200k works

@@ -199,6 +199,21 @@ def test_decimate_operator_ratio_faces_apply(human):
     assert attributes.read_float(obj.data) is not None  # the saliency is carried onto the decimated mesh
 
 
+def test_decimate_operator_qslim_method(human):
+    obj = human
+    sd = np.asarray(read_val(DATA / "9.val"))
+    attributes.write_values(obj, sd)
+    assert bpy.ops.schelling.decimate(method="QSLIM", target="FACES", faces=600) == {"FINISHED"}
+    me = obj.data
+    assert not obj.modifiers and 590 <= len(me.polygons) <= 600  # destructive, triangles
+    assert {len(p.vertices) for p in me.polygons} == {3}
+    carried = attributes.read_float(me)  # carried over from the input vertices, so the heat map still shows
+    assert np.isin(carried, sd.astype(np.float32)).all() and carried.max() > 0.8 * sd.max()
+    with pytest.raises(RuntimeError, match="between 1 and"):
+        bpy.ops.schelling.decimate(method="QSLIM", target="FACES", faces=5000)
+    assert len(obj.data.polygons) == len(me.polygons)
+
+
 def test_decimate_needs_saliency_unless_strength_zero(human):
     obj = human
     with pytest.raises(RuntimeError, match="Predict first"):

@@ -121,3 +121,49 @@ def test_bad_input_changes_nothing(human):
     with pytest.raises(ValueError, match="Object Mode"):
         decimate_object(obj, saliency=s, ratio=0.5)
     bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def test_qslim_object_decimates_in_place_and_carries_the_saliency(human):
+    from schelling_addon.decimation import qslim_object
+
+    obj, s = human
+    attributes.write_values(obj, s)
+    mat = bpy.data.materials.new("skin")
+    obj.data.materials.append(mat)
+    obj.location = (1.0, 2.0, 3.0)
+    decimate_object(obj, ratio=0.5)  # a live modifier first: QSlim replaces it
+    v = np.array([tuple(x.co) for x in obj.data.vertices])
+    name = obj.data.name
+    calls = []
+    res = qslim_object(obj, ratio=0.1, progress=calls.append)
+    me = obj.data
+    assert res["faces_before"] == 5274 and res["faces_after"] == len(me.polygons) and 520 <= len(me.polygons) <= 527
+    assert {len(p.vertices) for p in me.polygons} == {3} and me.name == name and list(me.materials) == [mat]
+    assert not obj.modifiers and obj.vertex_groups.get(COLLAPSE_GROUP) is None  # nothing decimates it again
+    assert tuple(obj.location) == (1.0, 2.0, 3.0)
+    assert calls and all(0.0 <= c <= 1.0 for c in calls) and calls == sorted(calls)
+    # each surviving vertex keeps the saliency of the input vertex it came from
+    carried = attributes.read_float(me)
+    V = np.array([tuple(x.co) for x in me.vertices])
+    _, near = cKDTree(v).query(V)
+    assert carried is not None and attributes.read_group(obj) is not None
+    moved = np.linalg.norm(V - v[near], axis=1)
+    assert np.mean(np.abs(carried - s[near])[moved < 1e-6]) < 1e-6  # vertices QSlim did not move
+    assert carried.max() > 0.9  # the peak survives: QSlim protects it
+    bare = me.copy()
+    bare.attributes.remove(bare.attributes[attributes.FLOAT_ATTR])
+    with pytest.raises(ValueError, match="Predict first"):
+        qslim_object(bpy.data.objects.new("bare", bare), ratio=0.5)
+
+
+def test_qslim_object_bad_input_changes_nothing(human):
+    from schelling_addon.decimation import qslim_object
+
+    obj, s = human
+    for kw in (dict(saliency=s[:-1], ratio=0.5), dict(saliency=s, ratio=0.0), dict(saliency=s, ratio=0.5, faces=9),
+               dict(saliency=s), dict(saliency=s, faces=10 ** 7), dict(saliency=s, ratio=0.5, floor=2.0)):
+        with pytest.raises(ValueError):
+            qslim_object(obj, **kw)
+        assert len(obj.data.polygons) == 5274
+    res = qslim_object(obj, faces=1000, strength=0.0)  # plain QSlim, no saliency needed
+    assert res["faces_after"] <= 1000 and attributes.read_float(obj.data) is None

@@ -1,17 +1,18 @@
 """Decimate each mesh, keeping detail where people look, and write it as PLY.
 
---method modifier (the default): Blender's Decimate modifier (collapse) driven by the Schelling
-distribution (``schelling_addon.decimation.decimate_object``, the same as the add-on's Decimate), applied.
---method qslim: the paper's method, QSlim with the quadrics scaled by the spread distribution
-(``core.qslim.saliency_weights``): a stronger protection than the modifier's (issue 9's measure:
-docs/decimation.md), slower (Python) and triangles only.  Either way the result is written to
+--method qslim (the default): the paper's method, QSlim with the quadrics scaled by the spread
+distribution (``schelling_addon.decimation.qslim_object``, the add-on's Decimate with Method QSlim):
+the strongest protection of the salient region measured (issue 9: docs/decimation.md); all triangles.
+--method modifier: Blender's Decimate modifier (collapse) driven by the distribution
+(``schelling_addon.decimation.decimate_object``, the add-on's default Decimate), applied: faster on very
+large meshes, weaker protection, quads kept where Blender can.  Either way the result is written to
 DIR/<key>.ply (binary PLY: positions and faces, in Blender's world coordinates).  The target is a
 --ratio of the triangles (Blender's own measure) or a number of --faces.  --saliency says where the
 distribution comes from: 'attribute' (the mesh's 'schelling_sd', as predict writes it or as painted),
 'model' (predicted now; --model as in predict), 'none' (plain quadric decimation) or 'auto' (the
 default: the attribute where the mesh has one, else the model).  The summary records per mesh
-faces_before and faces_after.  <key> is the file's stem, plus the object name for files with several
-mesh objects.
+faces_before, faces_after and the method.  <key> is the file's stem, plus the object name for files
+with several mesh objects.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from headless.limits import add_limit_argument, check_mesh, task_of
 
 HELP = "decimate meshes guided by the Schelling distribution, to PLY"
 SINGLE_MESH_FORMATS = (".off", ".ply", ".stl")  # one mesh per file: the output name is known beforehand
-METHODS = ("modifier", "qslim")
+METHODS = ("qslim", "modifier")
 
 
 def add_arguments(p):
@@ -37,8 +38,9 @@ def add_arguments(p):
                    help="where the saliency comes from (default auto: the attribute if present, else the model)")
     p.add_argument("--strength", type=float, default=None, metavar="S",
                    help="how much saliency counts, in [0, 1] (default: the tuned mapping's)")
-    p.add_argument("--method", choices=METHODS, default="modifier",
-                   help="modifier: Blender's Decimate (default); qslim: QSlim with saliency-scaled quadrics")
+    p.add_argument("--method", choices=METHODS, default="qslim",
+                   help="qslim (default): QSlim with saliency-scaled quadrics, the paper's method and the strongest "
+                        "protection; modifier: Blender's Decimate modifier, faster on very large meshes")
     add_model_argument(p)
     add_limit_argument(p)
 
@@ -60,35 +62,11 @@ def export_ply(obj, path) -> None:
             raise RuntimeError(f"{path}: Blender's PLY exporter failed ({', '.join(sorted(result))})")
 
 
-def qslim_object(obj, mesh, values, strength: float, ratio=None, faces=None) -> dict:
-    """Replace ``obj``'s mesh by QSlim's decimation of ``mesh`` (its core mesh) to the target.
-
-    ``values`` is the saliency (ignored when ``strength`` is 0: plain QSlim); a ``ratio`` counts
-    triangles, as Blender's does.  Returns the counts ``decimate_object`` returns.
-    """
-    import bpy
-
-    from schelling_addon.core.qslim import QSlim, saliency_weights
-
-    target = faces if faces is not None else max(4, int(ratio * mesh.n_faces))
-    weights = saliency_weights(mesh, values, strength=strength) if strength > 0 else None
-    (V, F), = QSlim(mesh.vertices, mesh.faces, weights).run([target])
-    old = obj.data
-    faces_before = len(old.polygons)
-    me = bpy.data.meshes.new(old.name)
-    me.from_pydata(V.tolist(), [], F.tolist())
-    me.update()
-    obj.data = me  # the object keeps its transform, so the export is placed as the modifier's would be
-    if old.users == 0:
-        bpy.data.meshes.remove(old)
-    return {"faces_before": faces_before, "faces_after": len(F), "ratio": len(F) / max(mesh.n_faces, 1)}
-
-
 def run(args) -> int:
     from schelling_addon import attributes
     from schelling_addon.core.decimation import DEFAULT_STRENGTH
     from schelling_addon.core.predict import predict_mesh
-    from schelling_addon.decimation import decimate_object
+    from schelling_addon.decimation import decimate_object, qslim_object
     from schelling_addon.importers import MESH_EXTENSIONS, import_mesh_file
     from schelling_addon.mesh_data import mesh_from_object
 
@@ -127,12 +105,14 @@ def run(args) -> int:
         for im in import_mesh_file(path):
             ply = not_the_input(batch.out_dir / f"{im.key}.ply", path)
             n_vertices, n_faces = len(im.obj.data.vertices), len(im.obj.data.polygons)
+            if args.method == "qslim" and not (args.faces is not None and args.faces >= n_faces):
+                # QSlim is Python: refuse (one line, the estimate) above the limit before predicting
+                check_mesh(im.mesh if im.mesh is not None else mesh_from_object(im.obj), args, "qslim", key=im.key)
             values, s, source, warnings = saliency_of(im)
             if args.faces is not None and args.faces >= n_faces:  # already at or below the target
                 res = {"faces_before": n_faces, "faces_after": n_faces, "ratio": 1.0}
             elif args.method == "qslim":
-                mesh = im.mesh if im.mesh is not None else mesh_from_object(im.obj)
-                res = qslim_object(im.obj, mesh, values, s, ratio=args.ratio, faces=args.faces)
+                res = qslim_object(im.obj, saliency=values, ratio=args.ratio, faces=args.faces, strength=s)
             else:
                 res = decimate_object(im.obj, saliency=values, ratio=args.ratio, faces=args.faces, strength=s,
                                       apply=True)

@@ -64,8 +64,8 @@ mapping; ``bench_decimation.py bound``) the modifier reaches at best 0.76 / 0.80
 whole-mesh bound (factor 70, 35 meshes), QSlim with the same region's quadrics x 11 0.61 / 0.63 / 0.65
 for 1.09 / 1.08 / 1.06.  The shipped mapping (0.82 / 0.85 / 0.90 for 1.10 / 1.10 / 1.10 on all 35) is within 0.06 of that
 bound; QSlim with a
-spread saliency (``core.qslim.saliency_weights``, the headless ``decimate --method qslim``) reaches
-0.70 / 0.69 / 0.69.  Numbers, MeshLab and the predicted S_D: ``docs/decimation.md``.
+spread saliency (``core.qslim.saliency_weights``: the headless ``decimate``'s default method and the
+operator's Method QSlim) reaches 0.70 / 0.69 / 0.68.  Numbers, MeshLab and the predicted S_D: ``docs/decimation.md``.
 """
 
 from __future__ import annotations

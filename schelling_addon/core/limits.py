@@ -48,6 +48,12 @@ STEPS = {
 #: (MB at 10,000 vertices, exponent): peak memory of all properties + features + points, and of the interim estimate
 MEMORY_ALL = (228.0, 1.00)
 MEMORY_INTERIM = (23.5, 1.00)
+#: QSlim (``core.qslim``, the headless decimate's default method) to 10 %: (seconds at 10,000 vertices,
+#: exponent) fitted to SHREC'07 9 subdivided to 42,194 and 168,770 vertices (``benchmarks/bench_qslim.py
+#: --subdivide 2 3``: 7.1 s and 136 s, the time grows faster than the collapses as valences grow), and its
+#: peak memory (0.56 GB and 1.6 GB)
+QSLIM_TIME = (0.33, 2.13)
+MEMORY_QSLIM = (96.0, 1.00)
 #: the largest mesh the constants were measured on (beyond it, estimates are extrapolated)
 MEASURED_UP_TO = 100_320
 
@@ -111,8 +117,10 @@ def steps_for(task: str, properties=None) -> list:
     names (default all)."""
     if task == "interim":
         return ["check", "interim", "points"]
+    if task == "qslim":
+        return ["qslim"]
     if task not in ("predict", "features"):
-        raise ValueError(f"unknown task {task!r} (interim, predict or features)")
+        raise ValueError(f"unknown task {task!r} (interim, predict, features or qslim)")
     from .properties import PROPERTY_NAMES, provider_of
 
     keys = []
@@ -140,8 +148,8 @@ def prediction_task(model=None) -> tuple:
 def estimate(n_vertices: int, task: str = "predict", properties=None) -> Estimate:
     """Estimated time and peak memory of ``task`` (see :func:`steps_for`) on a mesh of ``n_vertices``."""
     n = int(n_vertices)
-    steps = {k: _law(STEPS[k], n) for k in steps_for(task, properties)}
-    mem = _law(MEMORY_INTERIM if task == "interim" else MEMORY_ALL, n)
+    steps = {k: _law(QSLIM_TIME if k == "qslim" else STEPS[k], n) for k in steps_for(task, properties)}
+    mem = _law({"interim": MEMORY_INTERIM, "qslim": MEMORY_QSLIM}.get(task, MEMORY_ALL), n)
     return Estimate(vertices=n, task=task, seconds=sum(steps.values()), megabytes=mem, steps=steps)
 
 
@@ -193,8 +201,11 @@ def check_size(n_vertices: int, task: str = "predict", limit=None, properties=No
     neither."""
     est = estimate(n_vertices, task, properties)
     lim = max_vertices(limit)
-    way = ("decimate it first (Blender: Saliency Decimate with Strength 0; command line: run.py decimate MESH "
-           f"--faces N --saliency none), or raise the limit (--max-vertices, {ENV_MAX_VERTICES}, or the add-on's "
+    first = ("use Blender's Decimate modifier instead (Blender: Saliency Decimate, Method Modifier; command line: "
+             "run.py decimate --method modifier)" if task == "qslim" else
+             "decimate it first (Blender: Saliency Decimate with Strength 0; command line: run.py decimate MESH "
+             "--faces N --saliency none --method modifier)")
+    way = (f"{first}, or raise the limit (--max-vertices, {ENV_MAX_VERTICES}, or the add-on's "
            "preference Largest mesh; 0 = none)")
     if lim and est.vertices > lim:
         raise SizeLimitError(f"{name}: {est.vertices:,} vertices is above the limit of {lim:,}: {task} would "
@@ -204,6 +215,5 @@ def check_size(n_vertices: int, task: str = "predict", limit=None, properties=No
     mem = physical_memory_mb() if memory_mb == -1.0 else memory_mb
     if mem and est.megabytes > 0.9 * mem:
         raise SizeLimitError(f"{name}: {est.vertices:,} vertices: {task} would need {_size(est.megabytes)} of "
-                             f"memory, the machine has {_size(mem)}; decimate it first (or set the limit to 0 "
-                             "to try anyway)")
+                             f"memory, the machine has {_size(mem)}; {first} (or set the limit to 0 to try anyway)")
     return est

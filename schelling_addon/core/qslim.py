@@ -14,15 +14,14 @@ The literal ``S_D^2`` (``floor = 0``) gives zero quadrics wherever nobody clicke
 collapse at no cost and to arbitrary places, so :func:`paper_weights` keeps a floor (0.01 by default:
 the salient peak weighs 100 times the rest, the range MeshLab's own quality weighting uses).
 
-Speed, honestly: the greedy loop is Python (a heap of candidate collapses, sets of faces per vertex)
-with numpy only for the batched per-collapse costs and flip checks: 700-2 200 collapses per second
-measured on the shared, loaded 2-core machine (``benchmarks/bench_decimation.py compare`` prints the
-seconds per mesh: mean 4 s, at most 20 s for the 35 SHREC'07 meshes to 2 %) - a 2 600-vertex mesh in
-about a second, a 9 000-vertex one in 6-9 s; the time grows about linearly with the collapses, so a
-200 000-vertex mesh would take minutes (not measured).  Blender's and MeshLab's C implementations are
-much faster.  The add-on's own path is Blender's Decimate modifier
-(``schelling_addon.decimation``); this module is the paper's method, for the comparison and for
-pipelines that want it.
+Speed, honestly: the greedy loop is Python (a heap of candidate collapses, sets of faces per vertex,
+positions and faces in lists), with each edge's 3x3 solve and each flip check in plain floats, and numpy
+batches only around vertices of high valence.  Measured on the shared 2-core machine
+(``docs/decimation.md``, *Speed of QSlim*): 1.2-1.3 s per SHREC'07 mesh for all three targets of
+``benchmarks/bench_decimation.py compare`` (6 s at most); mesh 9 subdivided to 42k vertices, to 10 %, in
+7 s (15 s before this loop was rewritten), to 169k vertices in 136 s and 1.6 GB - so 200k vertices take a
+few minutes.  Blender's and MeshLab's C implementations are much faster; the modifier path
+(``schelling_addon.decimation.decimate_object``) stays for that.
 """
 
 from __future__ import annotations
@@ -39,6 +38,11 @@ PAPER_FLOOR = 0.01  #: weight where S_D is 0: the peak then weighs 100 times the
 SPREAD, SPREAD_GAMMA, SPREAD_FLOOR = 0.03, 2.0, 0.02
 BOUNDARY_WEIGHT = 100.0  #: weight of the boundary constraint planes (Garland and Heckbert section 5)
 _SINGULAR = 1e-10  #: relative determinant below which the optimal position is not trusted
+#: above this many edges to re-cost, or faces to check, a collapse uses numpy's batch instead of plain Python
+#: (the break-even points measured with cProfile: about 12 us per edge or 2.6 us per face in Python against
+#: 340 us or 165 us per numpy batch)
+_BATCH_EDGES, _BATCH_FACES = 28, 64
+PROGRESS_EVERY = 2000  #: collapses between two progress calls (about a second)
 
 
 def paper_weights(saliency, floor: float = PAPER_FLOOR) -> np.ndarray:
@@ -152,12 +156,44 @@ def _optimal(Q, pa, pb):
     return x, np.maximum(cost, 0.0)
 
 
+def _optimal_one(Q, pa, pb):
+    """:func:`_optimal` for one edge, in plain Python floats: ``Q`` a 4x4 nested list, ``pa``/``pb`` 3-lists.
+
+    The greedy loop re-costs a few edges per collapse; numpy's per-call overhead on such tiny arrays costs
+    more than the arithmetic, so this is the same solve (the adjugate, the same singularity test, the
+    same fall-backs) written out.
+    """
+    (a00, a01, a02, b0), (_, a11, a12, b1), (_, _, a22, b2), (_, _, _, d) = Q
+
+    def cost_at(x, y, z):
+        return (a00 * x * x + a11 * y * y + a22 * z * z + 2.0 * (a01 * x * y + a02 * x * z + a12 * y * z)
+                + 2.0 * (b0 * x + b1 * y + b2 * z) + d)
+
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if abs(det) > _SINGULAR * ((a00 + a11 + a22) ** 3 + 1e-300):
+        c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+        x = [-(c00 * b0 + c01 * b1 + c02 * b2) / det, -(c01 * b0 + c11 * b1 + c12 * b2) / det,
+             -(c02 * b0 + c12 * b1 + c22 * b2) / det]
+        cost = cost_at(*x)
+    else:  # singular (flat or straight regions): the best of the midpoint and the two ends
+        x = [(pa[0] + pb[0]) / 2.0, (pa[1] + pb[1]) / 2.0, (pa[2] + pb[2]) / 2.0]
+        cost = cost_at(*x)
+        for cand in (pa, pb):
+            c = cost_at(*cand)
+            if c < cost:
+                x, cost = list(cand), c
+    return x, max(cost, 0.0)
+
+
 class QSlim:
     """Greedy quadric edge collapse on a triangle mesh, optionally with per-vertex quadric weights.
 
     ``QSlim(vertices, faces, weights=None).run(targets)`` returns, for each face target (any order),
     ``(vertices, faces)`` of the mesh when it first has at most that many faces - one pass gives all
-    targets.  It stops early (returning what it reached) when no valid collapse is left.
+    targets.  It stops early (returning what it reached) when no valid collapse is left.  The loop keeps
+    positions, faces and stamps in Python lists (per-collapse work touches a handful of them), with
+    numpy copies of positions and faces for the few vertices of high valence.
     """
 
     def __init__(self, vertices, faces, weights=None, boundary_weight: float = BOUNDARY_WEIGHT):
@@ -167,98 +203,139 @@ class QSlim:
             raise ValueError("QSlim needs (n, 3) vertices and (m, 3) triangles")
         if len(f) and (f.min() < 0 or f.max() >= len(v)):
             raise ValueError("a face refers to a vertex that does not exist")
-        self.V, self.F = v, f
+        self.V, self.F = v.copy(), f.copy()
         self.Q = vertex_quadrics(v, f, boundary_weight)
         if weights is not None:
             w = np.asarray(weights, dtype=np.float64).ravel()
             if len(w) != len(v) or not np.all(np.isfinite(w)) or np.any(w < 0):
                 raise ValueError(f"need {len(v)} finite non-negative weights, got {len(w)}")
             self.Q *= w[:, None, None]
+        self.Vl, self.Fl = v.tolist(), f.tolist()
         self.face_alive = np.ones(len(f), dtype=bool)
-        self.alive = np.zeros(len(v), dtype=bool)
-        self.alive[np.unique(f)] = True
-        self.stamp = np.zeros(len(v), dtype=np.int64)
+        alive = np.zeros(len(v), dtype=bool)
+        alive[np.unique(f)] = True
+        self.alive = alive.tolist()
+        self.stamp = [0] * len(v)
         self.vf = [set() for _ in range(len(v))]
-        for i, tri in enumerate(f.tolist()):
+        for i, tri in enumerate(self.Fl):
             for x in tri:
                 self.vf[x].add(i)
         self.n_faces = len(f)
         self.collapses = 0
-        self.heap = []
         e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
-        self._push(e[:, 0], e[:, 1])
+        a, b = e[:, 0], e[:, 1]
+        x, cost = _optimal(self.Q[a] + self.Q[b], v[a], v[b]) if len(e) else (np.zeros((0, 3)), np.zeros(0))
+        zeros = [0] * len(e)
+        self.heap = list(zip(cost.tolist(), a.tolist(), b.tolist(), zeros, zeros, x.tolist()))
+        heapq.heapify(self.heap)
 
-    def _push(self, a, b):
-        if len(a) == 0:
+    def _push_around(self, a, nb):
+        """Re-cost the edges from ``a`` to each of ``nb`` (a list)."""
+        if not nb:
             return
-        x, cost = _optimal(self.Q[a] + self.Q[b], self.V[a], self.V[b])
-        sa, sb = self.stamp[a], self.stamp[b]
-        for item in zip(cost.tolist(), a.tolist(), b.tolist(), sa.tolist(), sb.tolist(), x.tolist()):
-            heapq.heappush(self.heap, item)
+        pa, sa, V, stamp, heap = self.Vl[a], self.stamp[a], self.Vl, self.stamp, self.heap
+        if len(nb) > _BATCH_EDGES:  # a high-valence vertex (flat fans): numpy's batch wins
+            x, cost = _optimal(self.Q[a] + self.Q[nb], np.tile(pa, (len(nb), 1)), self.V[nb])
+            for c, j, xj in zip(cost.tolist(), nb, x.tolist()):
+                heapq.heappush(heap, (c, a, j, sa, stamp[j], xj))
+            return
+        for Q, j in zip((self.Q[a] + self.Q[nb]).tolist(), nb):
+            x, cost = _optimal_one(Q, pa, V[j])
+            heapq.heappush(heap, (cost, a, j, sa, stamp[j], x))
 
     def _neighbours(self, i):
-        return set(self.F[list(self.vf[i])].ravel().tolist()) - {i}
+        F = self.Fl
+        out = set()
+        for f in self.vf[i]:
+            out.update(F[f])
+        out.discard(i)
+        return out
 
     def _flips(self, a, b, x):
         """Whether moving ``a`` and ``b`` to ``x`` flips (or degenerates) a face that survives."""
-        moving = [f for f in (self.vf[a] ^ self.vf[b])]
-        if not moving:
-            return False
-        tri = self.F[moving]
-        p = self.V[tri]
-        before = _cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-        q = p.copy()
-        q[(tri == a) | (tri == b)] = x
-        after = _cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
-        return bool(np.any(np.einsum("ij,ij->i", before, after) <= 1e-12 * np.einsum("ij,ij->i", before, before)))
+        V, F = self.Vl, self.Fl
+        moving = self.vf[a] ^ self.vf[b]
+        if len(moving) > _BATCH_FACES:  # numpy's batch wins
+            tri = self.F[list(moving)]
+            p = self.V[tri]
+            before = _cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+            q = p.copy()
+            q[(tri == a) | (tri == b)] = x
+            after = _cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+            return bool(np.any(np.einsum("ij,ij->i", before, after) <= 1e-12 * np.einsum("ij,ij->i", before, before)))
+        for f in moving:
+            (p0, p1, p2) = (V[i] for i in F[f])
+            (q0, q1, q2) = (x if i == a or i == b else V[i] for i in F[f])
+            u0, u1, u2 = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+            w0, w1, w2 = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+            n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            u0, u1, u2 = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
+            w0, w1, w2 = q2[0] - q0[0], q2[1] - q0[1], q2[2] - q0[2]
+            m0, m1, m2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            if n0 * m0 + n1 * m1 + n2 * m2 <= 1e-12 * (n0 * n0 + n1 * n1 + n2 * n2):
+                return True
+        return False
 
     def _collapse(self, a, b, x):
-        shared = self.vf[a] & self.vf[b]
+        F, vf = self.Fl, self.vf
+        shared = vf[a] & vf[b]
         for f in shared:
             self.face_alive[f] = False
-            for u in self.F[f].tolist():
-                self.vf[u].discard(f)
-        moved = list(self.vf[b])
-        if moved:
-            rows = self.F[moved]
-            rows[rows == b] = a
-            self.F[moved] = rows
-        self.vf[a].update(moved)
-        self.vf[b] = set()
+            for u in F[f]:
+                vf[u].discard(f)
+        moved = vf[b]
+        for f in moved:
+            F[f] = [a if u == b else u for u in F[f]]
+        if moved:  # the numpy copies serve the batched steps of high-valence vertices
+            rows = list(moved)
+            self.F[rows] = [F[f] for f in rows]
+        vf[a].update(moved)
+        vf[b] = set()
         self.alive[b] = False
+        self.Vl[a] = x
         self.V[a] = x
         self.Q[a] += self.Q[b]
         self.stamp[a] += 1
         self.n_faces -= len(shared)
         self.collapses += 1
-        nb = np.fromiter(self._neighbours(a), dtype=np.int64)
-        self._push(np.full(len(nb), a, dtype=np.int64), nb)
+        self._push_around(a, list(self._neighbours(a)))
 
-    def _snapshot(self):
-        keep = self.F[self.face_alive]
+    def _snapshot(self, with_indices=False):
+        keep = np.asarray(self.Fl, dtype=np.int64).reshape(-1, 3)[self.face_alive]
         used, inv = np.unique(keep, return_inverse=True)
-        return self.V[used].copy(), inv.reshape(-1, 3)
+        shot = (np.asarray([self.Vl[i] for i in used.tolist()], dtype=np.float64).reshape(-1, 3),
+                inv.reshape(-1, 3))
+        return shot + (used,) if with_indices else shot
 
-    def run(self, targets):
-        """Collapse down to each of ``targets`` (face counts); returns ``[(vertices, faces), ...]`` in their order."""
+    def run(self, targets, progress=None, with_indices=False):
+        """Collapse down to each of ``targets`` (face counts); returns ``[(vertices, faces), ...]`` in their order.
+
+        ``with_indices``: ``(vertices, faces, original)`` instead, ``original[i]`` the input vertex that
+        the output vertex ``i`` is (moved) - per-vertex data carries over through it.  ``progress(fraction)``
+        is called every ``PROGRESS_EVERY`` collapses with the fraction of the way to the smallest target.
+        """
         order = sorted(set(int(t) for t in targets), reverse=True)
         shots = {}
+        start, total = self.n_faces, max(self.n_faces - min(order, default=self.n_faces), 1)
+        report = self.collapses
+        alive, stamp, vf, heap = self.alive, self.stamp, self.vf, self.heap
         for t in order:
-            while self.n_faces > t and self.heap:
-                cost, a, b, sa, sb, x = heapq.heappop(self.heap)
-                if not (self.alive[a] and self.alive[b]) or self.stamp[a] != sa or self.stamp[b] != sb:
+            while self.n_faces > t and heap:
+                if progress is not None and self.collapses >= report:
+                    progress(min(1.0, (start - self.n_faces) / total))
+                    report = self.collapses + PROGRESS_EVERY
+                cost, a, b, sa, sb, x = heapq.heappop(heap)
+                if not (alive[a] and alive[b]) or stamp[a] != sa or stamp[b] != sb:
                     continue  # stale: an end moved or vanished since this entry was made
-                shared = len(self.vf[a] & self.vf[b])
+                shared = len(vf[a] & vf[b])
                 if shared == 0:
                     continue  # no longer an edge
-                common = self._neighbours(a) & self._neighbours(b)
-                if len(common) != shared:
+                if len(self._neighbours(a) & self._neighbours(b)) != shared:
                     continue  # link condition: the collapse would pinch the surface
-                x = np.asarray(x)
                 if self._flips(a, b, x):
                     continue
                 self._collapse(a, b, x)
-            shots[t] = self._snapshot()
+            shots[t] = self._snapshot(with_indices)
         return [shots[int(t)] for t in targets]
 
 

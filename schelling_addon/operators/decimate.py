@@ -1,8 +1,10 @@
-"""``schelling.decimate``: a Decimate modifier (COLLAPSE) that keeps detail where people look (section 9).
+"""``schelling.decimate``: decimation that keeps detail where people look (section 9).
 
-A thin wrapper of :func:`schelling_addon.decimation.decimate_object` (the headless ``decimate`` command
-calls the same function): target as a ratio or a face count, a strength, the modifier kept live unless
-Apply is ticked, face counts reported.
+Method *Modifier* (the default): a thin wrapper of :func:`schelling_addon.decimation.decimate_object`, a
+Decimate modifier (COLLAPSE) kept live unless Apply is ticked.  Method *QSlim*: the paper's method,
+:func:`schelling_addon.decimation.qslim_object`, destructive (undo restores the mesh) and stronger in
+the salient region (docs/decimation.md).  The headless ``decimate`` command calls the same functions.
+Target as a ratio or a face count, a strength, face counts reported.
 """
 
 from __future__ import annotations
@@ -14,18 +16,26 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from .. import attributes
 from ..core.decimation import DEFAULT_FACTOR, DEFAULT_FLOOR, DEFAULT_GAMMA, DEFAULT_SPREAD, DEFAULT_STRENGTH
-from ..decimation import MAX_STEPS, MODIFIER_NAME, decimate_object
+from ..core.qslim import SPREAD as QSLIM_SPREAD, SPREAD_FLOOR as QSLIM_FLOOR, SPREAD_GAMMA as QSLIM_GAMMA
+from ..core.limits import SizeLimitError, check_size, max_vertices
+from ..decimation import MAX_STEPS, MODIFIER_NAME, decimate_object, qslim_object
+from ..preferences import pref
 from ._common import Mode, active_mesh
 
 
 class SCHELLING_OT_decimate(bpy.types.Operator):
-    """Decimate the mesh with a modifier that collapses edges where people would not look first,
-    guided by the 'schelling_sd' saliency; the modifier stays live unless Apply is ticked"""
+    """Decimate the mesh, collapsing edges where people would not look first, guided by the 'schelling_sd'
+    saliency: a live Decimate modifier, or QSlim (destructive, keeps more where people look)"""
 
     bl_idname = "schelling.decimate"
     bl_label = "Saliency Decimate"
     bl_options = {"REGISTER", "UNDO"}
 
+    method: EnumProperty(name="Method", default="MODIFIER", items=[
+        ("MODIFIER", "Modifier", "Blender's Decimate modifier driven by the saliency: fast, live until applied"),
+        ("QSLIM", "QSlim", "The paper's method, quadric errors scaled by the saliency: keeps more detail where "
+                           "people look; destructive (all triangles; UVs are not kept), slower"),
+    ])
     target: EnumProperty(name="Target", default="RATIO", items=[
         ("RATIO", "Ratio", "Keep this fraction of the triangles (Blender's Decimate ratio)"),
         ("FACES", "Face Count", "Reach this many faces (within 2 %, by a short search on the result)"),
@@ -47,6 +57,13 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
                          default=DEFAULT_FLOOR, min=0.001, max=1.0)
     gamma: FloatProperty(name="Gamma", description="Curve of the spread saliency to weight (above 1 protects "
                          "the strongest peaks more than their shoulders)", default=DEFAULT_GAMMA, min=0.05, max=10.0)
+    qslim_spread: FloatProperty(name="Spread", description="QSlim: geodesic blur radius (sigma) of the saliency "
+                                "as a fraction of R = sqrt(area); 0 uses the saliency as it is",
+                                default=QSLIM_SPREAD, min=0.0, soft_max=0.1, precision=3, step=0.1)
+    qslim_floor: FloatProperty(name="Floor", description="QSlim: quadric scale where nobody looks (the most "
+                               "salient vertex has 1)", default=QSLIM_FLOOR, min=0.001, max=1.0, precision=3)
+    qslim_gamma: FloatProperty(name="Gamma", description="QSlim: curve of the spread saliency to quadric scale",
+                               default=QSLIM_GAMMA, min=0.05, max=10.0)
     apply: BoolProperty(name="Apply", description="Apply the modifier (destructive) instead of keeping it live",
                         default=False)
 
@@ -56,15 +73,18 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
 
     def draw(self, context):
         layout = self.layout
+        layout.prop(self, "method", expand=True)
         layout.prop(self, "target", expand=True)
         layout.prop(self, "ratio" if self.target == "RATIO" else "faces")
         layout.prop(self, "strength")
         col = layout.column(align=True)
-        col.prop(self, "spread")
-        col.prop(self, "factor")
-        col.prop(self, "floor")
-        col.prop(self, "gamma")
-        layout.prop(self, "apply")
+        if self.method == "QSLIM":
+            for name in ("qslim_spread", "qslim_floor", "qslim_gamma"):
+                col.prop(self, name)
+        else:
+            for name in ("spread", "factor", "floor", "gamma"):
+                col.prop(self, name)
+            layout.prop(self, "apply")
 
     def execute(self, context):
         obj = active_mesh(context)
@@ -75,25 +95,37 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
             self.report({"ERROR"}, f"{obj.name}: no '{attributes.FLOAT_ATTR}' attribute; run Predict first, "
                                    "or set Strength to 0")
             return {"CANCELLED"}
+        qslim = self.method == "QSLIM"
+        if qslim:
+            try:  # QSlim is Python: refuse (with the estimate) above the add-on's Largest mesh
+                check_size(len(obj.data.vertices), "qslim", max_vertices(pref("max_vertices", None)), name=obj.name)
+            except SizeLimitError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
         t0 = time.perf_counter()
         wm = context.window_manager
-        wm.progress_begin(0, MAX_STEPS)
+        wm.progress_begin(0, 100 if qslim else MAX_STEPS)
+        target = dict(ratio=self.ratio if self.target == "RATIO" else None,
+                      faces=self.faces if self.target == "FACES" else None)
         try:
             with Mode(context, obj, "OBJECT"):  # modifiers and vertex groups need Object Mode
-                res = decimate_object(obj, ratio=self.ratio if self.target == "RATIO" else None,
-                                      faces=self.faces if self.target == "FACES" else None,
-                                      strength=self.strength, apply=self.apply, floor=self.floor,
-                                      gamma=self.gamma, factor=self.factor, spread=self.spread,
-                                      progress=lambda done, total: wm.progress_update(done))
+                if qslim:
+                    res = qslim_object(obj, strength=self.strength, spread=self.qslim_spread,
+                                       floor=self.qslim_floor, gamma=self.qslim_gamma,
+                                       progress=lambda fraction: wm.progress_update(int(100 * fraction)), **target)
+                else:
+                    res = decimate_object(obj, strength=self.strength, apply=self.apply, floor=self.floor,
+                                          gamma=self.gamma, factor=self.factor, spread=self.spread,
+                                          progress=lambda done, total: wm.progress_update(done), **target)
         except (ValueError, RuntimeError) as exc:
             self.report({"ERROR"}, str(exc).strip().splitlines()[-1])
             return {"CANCELLED"}
         finally:
             wm.progress_end()
         others = [m.name for m in obj.modifiers if m.show_viewport and m.name != MODIFIER_NAME]
-        if others and not self.apply:
+        if others and not (self.apply or qslim):
             self.report({"WARNING"}, f"{obj.name}: face counts include modifiers {', '.join(others)}")
-        how = "applied" if self.apply else f"modifier '{MODIFIER_NAME}'"
+        how = "QSlim, applied" if qslim else "applied" if self.apply else f"modifier '{MODIFIER_NAME}'"
         self.report({"INFO"}, f"Schelling: {obj.name} {res['faces_before']} -> {res['faces_after']} faces "
                               f"({how}, ratio {res['ratio']:.4f}) in {time.perf_counter() - t0:.2f} s")
         return {"FINISHED"}

@@ -113,12 +113,15 @@ class VIEW3D_PT_schelling_decimate(_Section, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         s = context.scene.schelling
+        layout.row().prop(s, "decimate_method", expand=True)
         layout.row().prop(s, "decimate_target", expand=True)
         layout.prop(s, "decimate_ratio" if s.decimate_target == "RATIO" else "decimate_faces")
         layout.prop(s, "decimate_strength")
-        layout.prop(s, "decimate_apply")
+        if s.decimate_method == "MODIFIER":
+            layout.prop(s, "decimate_apply")
         op = layout.operator("schelling.decimate", icon="MOD_DECIM")
-        op.target, op.ratio, op.faces = s.decimate_target, s.decimate_ratio, s.decimate_faces
+        op.method, op.target, op.ratio, op.faces = s.decimate_method, s.decimate_target, s.decimate_ratio, \
+            s.decimate_faces
         op.strength, op.apply = s.decimate_strength, s.decimate_apply
         obj = active_mesh(context)
         mod = obj.modifiers.get(MODIFIER_NAME) if obj is not None else None

@@ -26,6 +26,11 @@ class SchellingSceneSettings(bpy.types.PropertyGroup):
         ("WEIGHTS", "Weights", "The vertex group 'schelling'"),
         ("ATTRIBUTE", "Attribute", "The float attribute 'schelling_sd'"),
     ])
+    decimate_method: EnumProperty(name="Method", default="MODIFIER", items=[
+        ("MODIFIER", "Modifier", "Blender's Decimate modifier driven by the saliency: fast, live until applied"),
+        ("QSLIM", "QSlim", "The paper's method: keeps more detail where people look; destructive (all "
+                           "triangles, UVs are not kept), slower"),
+    ])
     decimate_target: EnumProperty(name="Target", default="RATIO", items=[
         ("RATIO", "Ratio", "Keep this fraction of the triangles"),
         ("FACES", "Faces", "Reach this many faces"),
