@@ -48,13 +48,14 @@ def task_of(model) -> tuple:
 
 
 def check_mesh(mesh, args, task: str, properties=None, key: str | None = None):
-    """The estimate for ``mesh``, or ``SizeLimitError`` (one line) above the limits; long work is announced
-    on stderr (the progress stream, stdout, is silenced while a mesh is processed) unless ``--quiet``."""
+    """The estimate for ``mesh`` (a core mesh, or its number of vertices with ``key``), or ``SizeLimitError``
+    (one line) above the limits; long work is announced on stderr (the progress stream, stdout, is silenced
+    while a mesh is processed) unless ``--quiet``."""
     from schelling_addon.core.limits import check_size
 
+    n = mesh if isinstance(mesh, int) else mesh.n_vertices
     key = key or mesh.name
-    est = check_size(mesh.n_vertices, task, getattr(args, "max_vertices", None), properties, name=key)
+    est = check_size(n, task, getattr(args, "max_vertices", None), properties, name=key)
     if est.seconds > LONG_SECONDS and not getattr(args, "quiet", False):
-        print(f"{key}: {mesh.n_vertices:,} vertices: {task} will take {est.describe()}", file=sys.stderr,
-              flush=True)
+        print(f"{key}: {n:,} vertices: {task} will take {est.describe()}", file=sys.stderr, flush=True)
     return est

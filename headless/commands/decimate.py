@@ -107,7 +107,7 @@ def run(args) -> int:
             n_vertices, n_faces = len(im.obj.data.vertices), len(im.obj.data.polygons)
             if args.method == "qslim" and not (args.faces is not None and args.faces >= n_faces):
                 # QSlim is Python: refuse (one line, the estimate) above the limit before predicting
-                check_mesh(im.mesh if im.mesh is not None else mesh_from_object(im.obj), args, "qslim", key=im.key)
+                check_mesh(n_vertices, args, "qslim", key=im.key)
             values, s, source, warnings = saliency_of(im)
             if args.faces is not None and args.faces >= n_faces:  # already at or below the target
                 res = {"faces_before": n_faces, "faces_after": n_faces, "ratio": 1.0}
