@@ -5,7 +5,7 @@ OutClass leave-one-out on the 35 SHREC'07 meshes with the shipped learner's sett
 boosting, 400 trees, learning rate 0.05, 31 leaves, 40 samples per leaf), symmetrised as shipped; the
 training rows are those of ``core.training.training_rows`` plus every vertex of the region, labelled by the
 region.  The regression it is compared with is read from ``--regression`` (held-out predictions saved by
-``bench_model.py --save-predictions``, symmetrised).  About 12 minutes on the shared 2-core machine, plus
+``bench_model.py --save-predictions``, symmetrised).  About 12-17 minutes on the shared 2-core machine, plus
 the properties when the cache is cold.
 
     .venv/bin/python benchmarks/region_classifier.py --regression held_out.npz
