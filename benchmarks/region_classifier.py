@@ -8,7 +8,10 @@ region.  The regression it is compared with is read from ``--regression`` (held-
 ``bench_model.py --save-predictions``, symmetrised).  About 12-17 minutes on the shared 2-core machine, plus
 the properties when the cache is cold.
 
-    .venv/bin/python benchmarks/region_classifier.py --regression held_out.npz
+    .venv/bin/python benchmarks/region_classifier.py --regression held_out.npz [--save classifier.npz]
+
+``--save`` writes the classifier's held-out probabilities per mesh, for ``bench_decimation.py compare
+--sources predicted --predictions classifier.npz`` (docs/decimation.md: a better saliency to decimate by).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--regression", required=True, metavar="NPZ", help="held-out regression predictions per mesh")
     ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
+    ap.add_argument("--save", metavar="NPZ", help="write the classifier's held-out probabilities here")
     ap.add_argument("--weights", nargs="+", type=float, default=[0.3, 0.5, 0.7], help="classifier weights of the mix")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -77,6 +81,8 @@ def main(argv=None) -> int:
             if e.cls == cls:
                 preds[e.key] = MeshModel(Probability(clf), e.names, symmetrize=True).predict_features(e.X, e.symmetry_map)
         print(f"{cls} [{time.perf_counter() - t0:.0f} s]", flush=True)
+    if args.save:
+        np.savez_compressed(args.save, **{k: np.asarray(v, np.float32) for k, v in preds.items()})
     reg = dict(np.load(args.regression))
     classes = {e.key: e.cls for e in ex}
 
