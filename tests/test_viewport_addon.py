@@ -229,6 +229,11 @@ def test_decimate_works_from_edit_mode(human):
     bpy.ops.object.mode_set(mode="EDIT")
     assert bpy.ops.schelling.decimate(ratio=0.5) == {"FINISHED"}
     assert obj.mode == "EDIT" and MODIFIER_NAME in obj.modifiers
+    n = len(obj.data.polygons)
+    assert bpy.ops.schelling.decimate(method="QSLIM", ratio=0.25) == {"FINISHED"}
+    assert obj.mode == "EDIT" and MODIFIER_NAME not in obj.modifiers
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert len(obj.data.polygons) < 0.3 * n and attributes.read_float(obj.data) is not None
 
 
 def test_paint_operator_sets_the_active_layers(human):
