@@ -3,15 +3,15 @@ of regressing S_D, and mix the two.
 
 OutClass leave-one-out on the 35 SHREC'07 meshes with the shipped learner's settings (histogram gradient
 boosting, 400 trees, learning rate 0.05, 31 leaves, 40 samples per leaf), symmetrised as shipped; the
-training rows are those of ``core.training.training_rows`` plus every vertex of the region, labelled by the
-region.  The regression it is compared with is read from ``--regression`` (held-out predictions saved by
+training rows are ``core.training.training_rows(target=region)``: its rows plus every vertex of the
+region, labelled by the region.  The regression it is compared with is read from ``--regression`` (held-out predictions saved by
 ``bench_model.py --save-predictions``, symmetrised).  About 12-17 minutes on the shared 2-core machine, plus
 the properties when the cache is cold.
 
     .venv/bin/python benchmarks/region_classifier.py --regression held_out.npz [--save classifier.npz]
 
 ``--save`` writes the classifier's held-out probabilities per mesh, for ``bench_decimation.py compare
---sources predicted --predictions classifier.npz`` (docs/decimation.md: a better saliency to decimate by).
+--sources predicted --predictions classifier.npz`` (docs/decimation.md: the same trade-off further along the curve).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     from schelling_addon.core.evaluation import class_means, mesh_scores
     from schelling_addon.core.geodesic import distances_from
     from schelling_addon.core.model import MeshModel
-    from schelling_addon.core.training import NEGATIVES_PER_MESH, SAMPLE_FLOOR, load_examples
+    from schelling_addon.core.training import load_examples, training_rows
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--regression", required=True, metavar="NPZ", help="held-out regression predictions per mesh")
@@ -48,23 +48,6 @@ def main(argv=None) -> int:
     region = {e.key: np.isfinite(distances_from(e.mesh, e.sp, limit=0.05 * e.mesh.R)).any(axis=0) for e in ex}
     print(f"{len(ex)} meshes loaded in {time.perf_counter() - t0:.0f} s", flush=True)
 
-    def rows(train, rng):
-        by: dict = {}
-        for e in train:
-            by.setdefault(e.cls, []).append(e)
-        Xs, ys, ws = [], [], []
-        for _, group in sorted(by.items()):
-            for e in group:
-                pos = np.flatnonzero((e.sd > SAMPLE_FLOOR) | region[e.key])
-                rest = np.setdiff1d(np.arange(len(e.sd)), pos)
-                take = rng.choice(rest, size=min(NEGATIVES_PER_MESH, len(rest)), replace=False)
-                r = np.concatenate([pos, take])
-                w = np.concatenate([np.ones(len(pos)), np.full(len(take), len(rest) / max(len(take), 1))])
-                Xs.append(e.X[r])
-                ys.append(region[e.key][r])
-                ws.append(w / w.sum() / len(group) / len(by))
-        return np.concatenate(Xs), np.concatenate(ys).astype(int), np.concatenate(ws) * 1e6
-
     class Probability:
         def __init__(self, clf):
             self.clf = clf
@@ -74,7 +57,7 @@ def main(argv=None) -> int:
 
     preds = {}
     for cls in sorted({e.cls for e in ex}):
-        X, y, w = rows([e for e in ex if e.cls != cls], np.random.default_rng(0))
+        X, y, w, _ = training_rows([e for e in ex if e.cls != cls], target=region)
         clf = HistGradientBoostingClassifier(max_iter=400, learning_rate=0.05, max_leaf_nodes=31,
                                              min_samples_leaf=40, random_state=0).fit(X, y, sample_weight=w)
         for e in ex:

@@ -207,6 +207,11 @@ def _apply(obj, mod) -> None:
     with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj],
                                    selected_editable_objects=[obj]):
         bpy.ops.object.modifier_apply(modifier=mod.name)
+    _forget_old_mesh(obj)
+
+
+def _forget_old_mesh(obj) -> None:
+    """After a destructive decimation: the helper group and the point ids of the mesh before it go."""
     vg = obj.vertex_groups.get(COLLAPSE_GROUP)
     if vg is not None:
         obj.vertex_groups.remove(vg)
@@ -262,11 +267,7 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     mod = obj.modifiers.get(MODIFIER_NAME)
     if mod is not None:  # a live saliency modifier would decimate the result again
         obj.modifiers.remove(mod)
-    vg = obj.vertex_groups.get(COLLAPSE_GROUP)
-    if vg is not None:
-        obj.vertex_groups.remove(vg)
-    if "schelling_points" in obj:
-        del obj["schelling_points"]  # vertex ids of the mesh before decimation
+    _forget_old_mesh(obj)
     if carried is not None:
         attributes.write_values(obj, np.asarray(carried, dtype=np.float64)[original])
     return dict(faces_before=faces_before, faces_after=len(F), ratio=len(F) / mesh.n_faces)

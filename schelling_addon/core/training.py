@@ -120,8 +120,13 @@ def load_examples(meshes_dir, labels_dir, classes=None, properties=None, cache_d
     return out
 
 
-def training_rows(examples, seed: int = 0, negatives: int = NEGATIVES_PER_MESH, floor: float = SAMPLE_FLOOR):
-    """``(X, y, w, group)``: sampled training rows of ``examples`` with balancing weights."""
+def training_rows(examples, seed: int = 0, negatives: int = NEGATIVES_PER_MESH, floor: float = SAMPLE_FLOOR,
+                  target=None):
+    """``(X, y, w, group)``: sampled training rows of ``examples`` with balancing weights.
+
+    ``y`` is S_D; ``target`` (``{key: per-vertex values}``) regresses or classifies those instead, and
+    every vertex where they are non-zero is sampled too (as the vertices with S_D above ``floor`` are).
+    """
     rng = np.random.default_rng(seed)
     by_class: dict = {}
     for e in examples:
@@ -129,15 +134,16 @@ def training_rows(examples, seed: int = 0, negatives: int = NEGATIVES_PER_MESH, 
     Xs, ys, ws, gs = [], [], [], []
     for ci, (cls, group) in enumerate(sorted(by_class.items())):
         for e in group:
-            pos = np.flatnonzero(e.sd > floor)
-            rest = np.flatnonzero(e.sd <= floor)
+            keep = e.sd > floor if target is None else (e.sd > floor) | (np.asarray(target[e.key]) != 0)
+            pos = np.flatnonzero(keep)
+            rest = np.flatnonzero(~keep)
             take = rng.choice(rest, size=min(negatives, len(rest)), replace=False) if len(rest) else rest
             rows = np.concatenate([pos, take])
             w = np.concatenate([np.ones(len(pos)), np.full(len(take), len(rest) / max(len(take), 1))])
             # every class weighs 1, every mesh of a class 1/len(group)
             w = w / w.sum() / len(group) / len(by_class)
             Xs.append(e.X[rows])
-            ys.append(e.sd[rows])
+            ys.append(e.sd[rows] if target is None else np.asarray(target[e.key])[rows])
             ws.append(w)
             gs.append(np.full(len(rows), examples.index(e)))
     return (np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws) * 1e6, np.concatenate(gs))
