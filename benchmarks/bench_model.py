@@ -99,7 +99,8 @@ def main(argv=None) -> int:
         kind, params, sym = parse_config(text)
         for protocol in args.protocols:
             t1 = time.perf_counter()
-            preds = leave_one_out(examples, lambda: make_regressor(kind, random_state=args.seed, **params),
+            preds = leave_one_out(examples,
+                                  lambda: make_regressor(kind, examples[0].names, random_state=args.seed, **params),
                                   protocol, seed=args.seed, symmetrize=sym, held_out=held_out)
             per_mesh = {e.key: mesh_scores(e.mesh, e.sd, e.sp, preds[e.key]) for e in examples if e.key in preds}
             if args.save_predictions:

@@ -62,6 +62,7 @@ def child(rounds: int, what: str) -> dict:
     from schelling_addon.core import properties as P
     from schelling_addon.core.features import feature_matrix
     from schelling_addon.core.geodesic import heat_geodesic
+    from schelling_addon.core.model import load_default_model
     from schelling_addon.core.predict import interim_distribution
     from schelling_addon.core.sanity import check
     from schelling_addon.core.schelling import greedy_points
@@ -83,8 +84,11 @@ def child(rounds: int, what: str) -> dict:
         for p in P.PROVIDERS:
             res = _timed(steps, p.key, lambda p=p: p.load()(ctx))
             values.update({k: np.asarray(v, float) for k, v in res.items() if k in p.names})
-        X, _ = _timed(steps, "features", lambda: feature_matrix(mesh, values))
-        _timed(steps, "points", lambda: greedy_points(mesh, X[:, 1], k=14))
+        X, names = _timed(steps, "features", lambda: feature_matrix(mesh, values))
+        model = load_default_model()
+        cols = [names.index(n) for n in model.feature_names]
+        sd = _timed(steps, "model", lambda: model.predict_features(X[:, cols]))
+        _timed(steps, "points", lambda: greedy_points(mesh, sd, k=14))
     return {"vertices": mesh.n_vertices, "base_mb": base, "steps": steps}
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from schelling_addon.core.blur import BlurSet
-from schelling_addon.core.features import (LEVELS, derived_column, derived_names, feature_matrix, feature_names,
-                                           parse_column)
+from schelling_addon.core.features import (LEVELS, TIP_SOURCES, derived_column, derived_names, feature_matrix,
+                                           feature_names, parse_column, ring_max, tip_names, tip_values)
 from schelling_addon.core.filters import percentile
 from schelling_addon.core.properties import BLURRED, PROPERTY_NAMES, SIGNED, compute_properties
 
@@ -33,7 +33,13 @@ def test_names_follow_the_paper():
     assert {"MinCurv", "MaxCurv", "MeanCurv", "GaussCurv"} <= SIGNED and "CurvDiff" not in SIGNED
     assert "Saliency0.3" in BLURRED and len(PROPERTY_NAMES) == 25
     n_cols = sum(2 * len(derived_names(p)) for p in PROPERTY_NAMES)
-    assert len(feature_names()) == n_cols == len(set(feature_names()))
+    assert n_cols == 202  # the paper's family; the tip columns follow it
+    assert len(feature_names()) == n_cols + 4 * len(TIP_SOURCES) == len(set(feature_names()))
+    assert feature_names()[n_cols:n_cols + 4] == ["TipDist(AGD)", "%(TipDist(AGD))", "TipRatio(AGD)",
+                                                  "%(TipRatio(AGD))"]
+    # a tip column comes with the property it is taken of, and only then
+    assert tip_names(["MinCurv"]) == ["TipDist(Blur(|MinCurv|,2))", "TipRatio(Blur(|MinCurv|,2))"]
+    assert tip_names(["MaxCurv", "SDF"]) == []
 
 
 def test_column_names_parse():
@@ -42,7 +48,11 @@ def test_column_names_parse():
     assert parse_column("%(|Blur(MinCurv,1)|)")["abs_outside"]
     assert parse_column("Saliency0.7") == {"base": "Saliency0.7", "abs_inside": False, "abs_outside": False,
                                            "level": None, "percentile": False}
-    for bad in ("%(MinCurv", "Blur(MinCurv)", "|MinCurv", ""):
+    assert parse_column("%(TipRatio(Blur(|MinCurv|,2)))") == {
+        "base": "MinCurv", "abs_inside": True, "abs_outside": False, "level": 2, "percentile": True,
+        "tip": "TipRatio", "source": "Blur(|MinCurv|,2)"}
+    assert parse_column("TipDist(AGD)")["tip"] == "TipDist" and not parse_column("TipDist(AGD)")["percentile"]
+    for bad in ("%(MinCurv", "Blur(MinCurv)", "|MinCurv", "", "TipDist(%(AGD))"):
         with pytest.raises(ValueError):
             parse_column(bad)
 
@@ -86,3 +96,38 @@ def test_derived_column_outside_the_family(local_props):
     assert np.allclose(v, percentile(np.abs(blurred)))
     with pytest.raises(KeyError):
         derived_column(mesh, props.values, "SDF")
+
+
+def test_tip_columns(local_props):
+    """TipDist is the graph distance to the nearest hop-ring maximum, TipRatio the value over that maximum;
+    on the human mesh the tips of AGD (hands, feet, head) are where people click."""
+    from schelling_addon.core.geodesic import distances_from
+    from schelling_addon.core.meshio import read_val
+    from schelling_addon.core.schelling import schelling_points
+    from conftest import DATA
+
+    mesh, _ = local_props
+    props = compute_properties(mesh, ["AGD"])
+    agd = props.values["AGD"].astype(np.float64)
+    hops = max(1, round(0.05 * mesh.R / mesh.mean_edge_length))
+    # the ring maximum against a brute force over hop distances
+    a = mesh.adjacency.tocsr()
+    for v in (0, 100, 2000):
+        ring, frontier = {v}, {v}
+        for _ in range(hops):
+            frontier = {int(u) for w in frontier for u in a.indices[a.indptr[w]:a.indptr[w + 1]]} - ring
+            ring |= frontier
+        assert ring_max(mesh, agd, hops)[v] == agd[sorted(ring)].max()
+    dist, ratio = tip_values(mesh, agd)
+    shifted = agd - agd.min()
+    tips = np.flatnonzero(np.isclose(ratio, 1.0))
+    assert 2 <= len(tips) <= 60 and np.all(dist[tips] == 0) and ratio.max() <= 1.0 and ratio.min() >= 0.0
+    assert np.allclose(dist, distances_from(mesh, tips).min(axis=0) / mesh.R)
+    assert np.allclose(ratio * ring_max(mesh, shifted, hops), shifted)
+    sp = schelling_points(mesh, read_val(DATA / "9.val", mesh.n_vertices))
+    # 7 of the 26 Schelling points lie within 0.05R of an AGD tip, where 3 % of the vertices do
+    assert np.mean(dist[sp] <= 0.05) > 5 * np.mean(dist <= 0.05)
+    X, names = feature_matrix(mesh, props.values, base_names=["AGD"])
+    assert names == ["AGD", "%(AGD)", "TipDist(AGD)", "%(TipDist(AGD))", "TipRatio(AGD)", "%(TipRatio(AGD))"]
+    assert np.allclose(X[:, 2], dist, atol=1e-6) and np.allclose(X[:, 4], ratio, atol=1e-6)
+    assert np.allclose(derived_column(mesh, props.values, "%(TipRatio(AGD))"), X[:, 5], atol=1e-6)

@@ -25,7 +25,7 @@ MILLION = 1_048_576
 
 def test_estimates_grow_and_name_their_steps():
     full = steps_for("predict")
-    assert full[0] == "check" and full[-2:] == ["features", "points"]
+    assert full[0] == "check" and full[-3:] == ["features", "model", "points"]
     assert {"laplacian", "heat_geodesic", "eigenpairs", "geodesic", "symmetry", "segmentation"} <= set(full)
     # a subset brings the shared pieces it needs, and nothing else
     assert steps_for("features", ["HKS1"]) == ["check", "laplacian", "eigenpairs", "hks"]

@@ -49,6 +49,43 @@ def test_compiled_boosting_predicts_what_sklearn_fitted(regression_data):
     np.testing.assert_allclose(ours.predict(Xt), ref.predict(Xt), rtol=0, atol=1e-9)
 
 
+def test_pair_predicts_the_mean_of_its_two_members(regression_data, tmp_path):
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    X, y, w = regression_data
+    cols = [0, 2, 5]
+    settings = dict(max_iter=40, learning_rate=0.1, max_leaf_nodes=15, min_samples_leaf=20)
+    pair = SchellingRegressor(kind="boosting", pair_columns=cols, **settings).fit(X, y, sample_weight=w)
+    refs = [HistGradientBoostingRegressor(l2_regularization=1.0, early_stopping=False, random_state=0, **settings)
+            .fit(Z, y, sample_weight=w) for Z in (X, X[:, cols])]
+    Xt = np.random.default_rng(6).normal(size=(500, 6)) * 1.5
+    want = 0.5 * (refs[0].predict(Xt) + refs[1].predict(Xt[:, cols]))
+    np.testing.assert_allclose(pair.predict(Xt), want, rtol=0, atol=1e-9)
+    assert pair.ensemble_.n_trees == 80
+    # the pair survives the model file
+    save_model(tmp_path / "pair.npz", MeshModel(pair, ["HKS1", "HKS26", "HKS51", "HKS76", "HKS101", "AGD"]))
+    back = load_model(tmp_path / "pair.npz")
+    np.testing.assert_allclose(back.regressor.predict(Xt), want, rtol=0, atol=1e-9)
+    for bad in ([], [0, 0], [6]):
+        with pytest.raises(ValueError):
+            SchellingRegressor(kind="boosting", pair_columns=bad, max_iter=5).fit(X, y)
+    with pytest.raises(ValueError):
+        SchellingRegressor(kind="model_tree", pair_columns=cols).fit(X, y)
+
+
+def test_the_shipped_learner_pairs_family_and_tip_columns():
+    from schelling_addon.core.features import feature_names
+    from schelling_addon.core.training import make_regressor
+
+    names = feature_names()
+    reg = make_regressor(feature_names=names)
+    assert reg.kind == "boosting" and len(reg.pair_columns) == 202
+    assert all("Tip" not in names[i] for i in reg.pair_columns) and len(names) - 202 == 28
+    assert make_regressor(feature_names=names, pair_columns=None).pair_columns is None
+    assert make_regressor("forest", feature_names=names).pair_columns is None
+    assert make_regressor(feature_names=names[:202]).pair_columns is None  # nothing to pair without tips
+
+
 @pytest.mark.parametrize("kind", ["forest", "tree"])
 def test_compiled_forest_and_tree_predict_what_sklearn_fitted(regression_data, kind):
     from sklearn.ensemble import RandomForestRegressor

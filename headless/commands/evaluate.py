@@ -55,7 +55,7 @@ def run(args) -> int:
         preds = {e.key: model.predict_features(_columns(e, model.feature_names), e.symmetry_map) for e in examples}
         method = f"model {args.model}"
     else:
-        preds = leave_one_out(examples, lambda: make_regressor(args.kind), args.protocol,
+        preds = leave_one_out(examples, lambda: make_regressor(args.kind, examples[0].names), args.protocol,
                               symmetrize=not args.no_symmetrize,
                               progress=lambda k, i, n: log(f"training without {k} ({i + 1}/{n})", flush=True))
         method = f"{args.kind} {args.protocol} leave-one-out"

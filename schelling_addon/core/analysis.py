@@ -287,8 +287,9 @@ class MeshData:
 
 
 def _base_properties(items) -> list:
-    """Base property names present (as a raw column) in every item, in column order."""
-    names = [n for n in items[0].names if not n.startswith(("%(", "|", "Blur("))]
+    """Base property names present (as a raw column) in every item, in column order (tip columns are
+    derived, not properties of Table 1)."""
+    names = [n for n in items[0].names if not n.startswith(("%(", "|", "Blur(", "TipDist(", "TipRatio("))]
     return [n for n in names if all(n in it.names for it in items)]
 
 

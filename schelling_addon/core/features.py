@@ -8,6 +8,15 @@ strings, e.g. ``%(Blur(|MinCurv|,1))``.  Which property is signed or blurred is 
 
 The paper's own notation also writes ``|Blur(p,k)|`` (Table 1's best filter for MinCurv); that column is
 not part of the family (the family blurs ``|p|``), :func:`derived_column` computes it on demand.
+
+**Tip columns** (ours, not the paper's; appended after the family): people pick the tips of a shape —
+fingertips, the nose, the ends of limbs — which are the local maxima of properties such as AGD or HKS.
+For each column ``c`` of :data:`TIP_SOURCES` present, ``TipDist(c)`` is the geodesic (edge-graph) distance
+÷ R from each vertex to the nearest local maximum of ``c`` and ``TipRatio(c)`` is ``c`` (shifted to start
+at 0) over its local maximum, each with its percentile.  A local maximum is a vertex whose value is the
+largest within k edge hops, ``k = round(TIP_RADIUS · R / mean edge length)`` (TIP_RADIUS = 0.05, the
+paper's Schelling point radius); that hop ring is the definition, not an approximation of a geodesic disc.
+They raise the leave-one-out scores of the learned model (docs/model.md, "What was tried").
 """
 
 from __future__ import annotations
@@ -19,9 +28,13 @@ from .filters import percentile
 from .mesh import Mesh
 from .properties import BLURRED, PROPERTY_NAMES, SIGNED
 
-__all__ = ["LEVELS", "derived_names", "feature_names", "feature_matrix", "derived_column", "parse_column"]
+__all__ = ["LEVELS", "TIP_SOURCES", "TIP_RADIUS", "derived_names", "feature_names", "feature_matrix",
+           "derived_column", "parse_column", "tip_names", "tip_values", "ring_max", "family_columns"]
 
 LEVELS = tuple(range(1, len(BLUR_SIGMAS) + 1))
+#: family columns whose local maxima mark tips (see the module docstring), in column order
+TIP_SOURCES = ("AGD", "HKS101", "HKS51", "10GD", "Blur(|MinCurv|,2)", "Blur(|GaussCurv|,2)", "Blur(Saliency0.5,1)")
+TIP_RADIUS = 0.05  #: ÷ R, the neighbourhood a tip is the maximum of
 
 
 def derived_names(p: str) -> list[str]:
@@ -33,13 +46,50 @@ def derived_names(p: str) -> list[str]:
     return names
 
 
+def tip_names(base_names=PROPERTY_NAMES) -> list[str]:
+    """The un-percentiled tip columns whose sources the given base properties provide, in column order."""
+    have = set(base_names)
+    return [f"{kind}({c})" for c in TIP_SOURCES if parse_column(c)["base"] in have for kind in ("TipDist", "TipRatio")]
+
+
+def family_columns(names) -> list[int]:
+    """Ids of the columns of ``names`` that belong to the paper's family (every column but the tip columns)."""
+    return [i for i, n in enumerate(names) if "tip" not in parse_column(n)]
+
+
 def feature_names(base_names=PROPERTY_NAMES) -> list[str]:
-    """All column names for the given base properties: each filter followed by its percentile."""
+    """All column names for the given base properties: each filter followed by its percentile, then the
+    tip columns (each followed by its percentile)."""
     out = []
-    for p in base_names:
-        for f in derived_names(p):
-            out += [f, f"%({f})"]
+    for f in [f for p in base_names for f in derived_names(p)] + tip_names(base_names):
+        out += [f, f"%({f})"]
     return out
+
+
+def ring_max(mesh: Mesh, values, hops: int) -> np.ndarray:
+    """The maximum of ``values`` over each vertex's ``hops``-ring (itself and vertices up to that many edges away)."""
+    a = mesh.adjacency
+    out = np.asarray(values, dtype=np.float64).copy()
+    rows = np.flatnonzero(np.diff(a.indptr) > 0)
+    for _ in range(int(hops)):
+        nb = np.maximum.reduceat(out[a.indices], a.indptr[rows]) if len(rows) else out[rows]
+        out[rows] = np.maximum(out[rows], nb)
+    return out
+
+
+def tip_values(mesh: Mesh, column) -> tuple[np.ndarray, np.ndarray]:
+    """``(TipDist, TipRatio)`` of one column (see the module docstring)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    f = np.asarray(column, dtype=np.float64)
+    f = f - f.min() if len(f) else f
+    hops = max(1, int(round(TIP_RADIUS * mesh.R / max(mesh.mean_edge_length, 1e-300))))
+    peak = ring_max(mesh, f, hops)
+    tips = np.flatnonzero(f >= peak)
+    d = dijkstra(mesh.adjacency, directed=False, indices=tips, min_only=True) / mesh.R
+    finite = np.isfinite(d)
+    d[~finite] = d[finite].max() if finite.any() else 0.0  # every component has a maximum: only a guard
+    return d, f / np.maximum(peak, 1e-300)
 
 
 def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | None = None):
@@ -79,6 +129,10 @@ def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | N
     names = [f for p in base for f in derived_names(p)]
     if not names:
         return np.zeros((mesh.n_vertices, 0), np.float32), []
+    for c in TIP_SOURCES:
+        if c in raw:
+            raw[f"TipDist({c})"], raw[f"TipRatio({c})"] = tip_values(mesh, raw[c])
+            names += [f"TipDist({c})", f"TipRatio({c})"]
     plain = np.stack([raw[f] for f in names], axis=1)
     ranks = percentile(plain)
     X = np.empty((mesh.n_vertices, 2 * len(names)), dtype=np.float32)
@@ -88,11 +142,19 @@ def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | N
 
 def parse_column(name: str) -> dict:
     """The parts of a column name: ``base``, ``abs_inside`` (``|p|``, ``Blur(|p|,k)``), ``abs_outside``
-    (``|Blur(p,k)|``), ``level`` (None if unblurred) and ``percentile`` (``%(...)``)."""
+    (``|Blur(p,k)|``), ``level`` (None if unblurred) and ``percentile`` (``%(...)``).  A tip column
+    (``TipDist(c)``, ``%(TipRatio(c))``) also has ``tip`` (its kind) and ``source`` (``c``), and the other
+    parts of ``c``."""
     s = name.replace(" ", "")
     out = {"percentile": False, "abs_outside": False, "abs_inside": False, "level": None}
     if s.startswith("%(") and s.endswith(")"):
         out["percentile"], s = True, s[2:-1]
+    for kind in ("TipDist", "TipRatio"):
+        if s.startswith(kind + "(") and s.endswith(")"):
+            inner = parse_column(s[len(kind) + 1:-1])
+            if inner["percentile"]:
+                raise ValueError(f"not a feature column name: {name!r}")
+            return {**inner, "percentile": out["percentile"], "tip": kind, "source": s[len(kind) + 1:-1]}
     if s.startswith("|Blur(") and s.endswith(")|"):
         out["abs_outside"], s = True, s[1:-1]
     if s.startswith("Blur(") and s.endswith(")") and "," in s:
@@ -118,6 +180,10 @@ def derived_column(mesh: Mesh, values: dict, name: str, blurs: BlurSet | None = 
     found = check(mesh)
     if found.repaired:  # computed on the repaired copy of an odd mesh (see feature_matrix)
         return found.lift(derived_column(found.work, {c["base"]: found.restrict(values[c["base"]])}, name))
+    if "tip" in c:
+        dist, ratio = tip_values(mesh, derived_column(mesh, values, c["source"], blurs))
+        v = dist if c["tip"] == "TipDist" else ratio
+        return percentile(v) if c["percentile"] else v
     v = np.asarray(values[c["base"]], dtype=np.float64)
     if c["abs_inside"]:
         v = np.abs(v)

@@ -42,6 +42,9 @@ STEPS = {
     "symmetry": (1.6, 1.00),
     "segmentation": (0.696, 1.00),
     "features": (0.346, 1.48),
+    # the default model's trees (two members of 400 trees) on every vertex: 0.67-1.0 CPU seconds per 10k
+    # vertices on SHREC'07 37, 121 and 200 (the larger figure, on a busy machine); linear in the vertices
+    "model": (1.0, 1.00),
     "points": (0.00667, 1.08),
     "interim": (0.166, 1.23),
 }
@@ -113,7 +116,7 @@ def _law(law, n: int) -> float:
 
 def steps_for(task: str, properties=None) -> list:
     """The steps (``STEPS`` keys) a task runs: ``"interim"`` (the interim estimate and points), ``"predict"``
-    (properties, feature matrix, points) or ``"features"`` (properties only); ``properties``: base property
+    (properties, feature matrix, the model's trees, points) or ``"features"`` (properties only); ``properties``: base property
     names (default all)."""
     if task == "interim":
         return ["check", "interim", "points"]
@@ -131,7 +134,7 @@ def steps_for(task: str, properties=None) -> list:
                 keys.append(k)
     order = list(STEPS)
     out = ["check"] + sorted(keys, key=order.index)
-    return out + (["features", "points"] if task == "predict" else [])
+    return out + (["features", "model", "points"] if task == "predict" else [])
 
 
 def prediction_task(model=None) -> tuple:

@@ -69,22 +69,32 @@ class TreeEnsemble:
         return len(self.roots)
 
     def leaves(self, X: np.ndarray) -> np.ndarray:
-        """(n, n_trees) leaf node id reached by each sample in each tree."""
-        X = np.asarray(X, dtype=np.float64)
-        n = len(X)
-        node = np.broadcast_to(self.roots, (n, self.n_trees)).copy()
-        rows = np.arange(n)[:, None]
-        while True:
-            f = self.feature[node]
-            inner = f >= 0
-            if not inner.any():
-                return node
-            xv = X[np.broadcast_to(rows, node.shape)[inner], f[inner]]
-            go_left = xv <= self.threshold[node[inner]]
-            node[inner] = np.where(go_left, self.left[node[inner]], self.right[node[inner]])
+        """(n, n_trees) leaf node id reached by each sample in each tree.
 
-    def predict(self, X, chunk: int = 20000) -> np.ndarray:
+        All (sample, tree) pairs descend one level per step, and pairs that reached a leaf drop out of the
+        working set, so the work is the total path length rather than the deepest path times n_trees
+        (the previous default model on SHREC'07 37, 6,270 vertices: 0.22 CPU s, against 0.69 s for a walk
+        that stepped every pair until the deepest had finished).
+        """
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        n, width = X.shape
+        flat = X.ravel()
+        node = np.tile(self.roots, n)  # pair i: sample i // n_trees, tree i % n_trees
+        active = np.flatnonzero(self.feature[node] >= 0)
+        while len(active):
+            nd = node[active]
+            f = self.feature[nd]
+            go_left = flat[(active // self.n_trees) * width + f] <= self.threshold[nd]
+            nxt = np.where(go_left, self.left[nd], self.right[nd])
+            node[active] = nxt
+            active = active[self.feature[nxt] >= 0]
+        return node.reshape(n, self.n_trees)
+
+    def predict(self, X, chunk: int | None = None) -> np.ndarray:
+        """Predictions for the rows of ``X``, ``chunk`` rows at a time (default: about 500,000 (row, tree)
+        pairs per chunk, small enough to stay in cache; larger chunks were slower, not faster)."""
         X = np.asarray(X, dtype=np.float64)
+        chunk = chunk or max(128, 500_000 // max(self.n_trees, 1))
         out = np.empty(len(X))
         for s in range(0, len(X), chunk):
             xs = X[s:s + chunk]
@@ -166,6 +176,21 @@ def _concat_trees(trees, baseline=0.0, scale=1.0, coef=None, linear_features=Non
                         coef=coef, linear_features=linear_features, **arr)
 
 
+def _average(a: TreeEnsemble, b: TreeEnsemble, b_columns) -> TreeEnsemble:
+    """One ensemble predicting ``(a(x) + b(x[b_columns])) / 2``: b's feature ids are mapped back to x's."""
+    if a.coef is not None or b.coef is not None or not np.isclose(a.scale, b.scale):
+        raise ValueError("only ensembles without linear leaves and with equal scales can be averaged")
+    cols = np.asarray(b_columns, dtype=np.int64)
+    n = len(a.feature)
+    inner = b.feature >= 0
+    return TreeEnsemble(feature=np.concatenate([a.feature, np.where(inner, cols[np.maximum(b.feature, 0)], -1)]),
+                        threshold=np.concatenate([a.threshold, b.threshold]),
+                        left=np.concatenate([a.left, np.where(inner, b.left + n, -1)]),
+                        right=np.concatenate([a.right, np.where(inner, b.right + n, -1)]),
+                        value=np.concatenate([a.value, b.value]), roots=np.concatenate([a.roots, b.roots + n]),
+                        baseline=0.5 * (a.baseline + b.baseline), scale=0.5 * a.scale)
+
+
 def _sklearn_tree(tree_):
     f = tree_.feature.copy()
     f[tree_.children_left < 0] = -1
@@ -203,12 +228,16 @@ class SchellingRegressor:
     n_estimators, max_features : forest parameters
     max_depth : tree depth limit (tree, model_tree, forest)
     linear_features : int, number of features (by importance) used by the leaf models of ``model_tree``
+    pair_columns : sequence of column ids or None.  When given, a second learner of the same kind is fitted
+        on those columns alone and the prediction is the mean of the two (one compiled ensemble of both
+        members' trees).  The shipped model pairs a member on every column with one on the paper's family
+        alone (``training.DEFAULT_CONFIG``; docs/model.md).  Not for ``model_tree``.
     random_state : int
     """
 
     def __init__(self, kind="boosting", max_iter=300, learning_rate=0.05, max_leaf_nodes=31,
                  min_samples_leaf=40, l2_regularization=1.0, n_estimators=200, max_features=0.3,
-                 max_depth=None, linear_features=8, random_state=0):
+                 max_depth=None, linear_features=8, pair_columns=None, random_state=0):
         self.kind = kind
         self.max_iter = max_iter
         self.learning_rate = learning_rate
@@ -219,12 +248,14 @@ class SchellingRegressor:
         self.max_features = max_features
         self.max_depth = max_depth
         self.linear_features = linear_features
+        self.pair_columns = pair_columns
         self.random_state = random_state
 
     def get_params(self, deep=True):
         return {k: getattr(self, k) for k in ("kind", "max_iter", "learning_rate", "max_leaf_nodes",
                                               "min_samples_leaf", "l2_regularization", "n_estimators",
-                                              "max_features", "max_depth", "linear_features", "random_state")}
+                                              "max_features", "max_depth", "linear_features", "pair_columns",
+                                              "random_state")}
 
     def set_params(self, **params):
         for k, v in params.items():
@@ -238,7 +269,23 @@ class SchellingRegressor:
         y = np.asarray(y, dtype=np.float64).ravel()
         if len(y) != len(X):
             raise ValueError(f"X has {len(X)} rows but y has {len(y)} values")
+        cols = None
+        if self.pair_columns is not None:
+            cols = np.asarray(self.pair_columns, dtype=np.int64).ravel()
+            if self.kind == "model_tree":
+                raise ValueError("pair_columns is not available for kind 'model_tree'")
+            if len(cols) == 0 or cols.min() < 0 or cols.max() >= X.shape[1] or len(np.unique(cols)) != len(cols):
+                raise ValueError(f"pair_columns must be distinct column ids in 0..{X.shape[1] - 1}")
+        self._fit_member(X, y, sample_weight)
+        if cols is not None:
+            first = self.ensemble_
+            self._fit_member(X[:, cols], y, sample_weight)
+            self.ensemble_ = _average(first, self.ensemble_, cols)
         self.n_features_in_ = X.shape[1]
+        return self
+
+    def _fit_member(self, X, y, sample_weight):
+        """Fit one learner of ``kind`` on ``X``; its compiled trees become ``ensemble_``."""
         if self.kind == "boosting":
             from sklearn.ensemble import HistGradientBoostingRegressor
 
@@ -267,7 +314,6 @@ class SchellingRegressor:
                 self._fit_leaf_models(est, X, y, sample_weight)
         else:
             raise ValueError(f"unknown kind {self.kind!r} (boosting, forest, tree, model_tree)")
-        return self
 
     def _fit_leaf_models(self, est, X, y, w):
         """M5P-style: a ridge regression on the strongest features in each leaf, shrunk towards the leaf mean."""

@@ -38,6 +38,9 @@ DEFAULT_CONFIG = {
         "tree": {"max_depth": 8, "min_samples_leaf": 40},
         "model_tree": {"max_depth": 5, "min_samples_leaf": 200, "linear_features": 8},
     },
+    # learners that get a second member on the paper's family of columns alone (without the tip columns),
+    # averaged with the member on every column (``SchellingRegressor(pair_columns=...)``; docs/model.md)
+    "pair_family": ("boosting",),
     "symmetrize": True,
 }
 
@@ -149,12 +152,22 @@ def training_rows(examples, seed: int = 0, negatives: int = NEGATIVES_PER_MESH, 
     return (np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws) * 1e6, np.concatenate(gs))
 
 
-def make_regressor(kind: str | None = None, **overrides):
-    """A fresh :class:`.model.SchellingRegressor` with the default settings of ``kind``."""
+def make_regressor(kind: str | None = None, feature_names=None, **overrides):
+    """A fresh :class:`.model.SchellingRegressor` with the default settings of ``kind``.
+
+    With ``feature_names`` (the columns it will be fitted on), a learner listed in
+    ``DEFAULT_CONFIG["pair_family"]`` is paired with a member on the paper's family of columns alone,
+    when the names hold both family and tip columns (``pair_columns=None`` in ``overrides``: no pair).
+    """
+    from .features import family_columns
     from .model import SchellingRegressor
 
     kind = kind or DEFAULT_CONFIG["kind"]
     params = dict(DEFAULT_CONFIG["params"].get(kind, {}))
+    if feature_names is not None and kind in DEFAULT_CONFIG["pair_family"]:
+        family = family_columns(feature_names)
+        if 0 < len(family) < len(feature_names):
+            params["pair_columns"] = family
     params.update(overrides)
     return SchellingRegressor(kind=kind, **params)
 
@@ -168,7 +181,8 @@ def fit_mesh_model(examples, kind: str | None = None, symmetrize: bool | None = 
 
     X, y, w, _ = training_rows(examples, seed=seed)
     t0 = time.perf_counter()
-    reg = make_regressor(kind, random_state=seed, **overrides).fit(X, y, sample_weight=w)
+    reg = make_regressor(kind, feature_names=examples[0].names, random_state=seed, **overrides)
+    reg.fit(X, y, sample_weight=w)
     sym = DEFAULT_CONFIG["symmetrize"] if symmetrize is None else bool(symmetrize)
     info = {
         "trained": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -187,8 +201,9 @@ def leave_one_out(examples, make_model=None, protocol: str = "outclass", seed: i
     """Predictions for every example from a model trained without it.
 
     ``make_model()`` returns a fresh estimator with ``fit(X, y, sample_weight)`` and ``predict(X)``
-    (default :func:`make_regressor`); predictions are post-processed as :class:`.model.MeshModel` does
-    (symmetrised when ``symmetrize``, default ``DEFAULT_CONFIG``; clipped to [0, 1]).
+    (default :func:`make_regressor` for the examples' columns); predictions are post-processed as
+    :class:`.model.MeshModel` does (symmetrised when ``symmetrize``, default ``DEFAULT_CONFIG``; clipped
+    to [0, 1]).
     OutClass trains one model per class (on all other classes) and uses it for each mesh of the class;
     InClass trains per mesh on the other meshes of its class (meshes alone in their class are skipped);
     ``all`` trains per mesh on every other mesh, class mates included: what the shipped model, trained on
@@ -197,7 +212,7 @@ def leave_one_out(examples, make_model=None, protocol: str = "outclass", seed: i
     """
     from .model import MeshModel
 
-    make_model = make_model or make_regressor
+    make_model = make_model or (lambda: make_regressor(feature_names=examples[0].names))
     sym = DEFAULT_CONFIG["symmetrize"] if symmetrize is None else bool(symmetrize)
 
     def predict(model, e):

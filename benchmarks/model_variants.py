@@ -1,0 +1,261 @@
+"""Exploration (docs/model.md, "What was tried", footnote ³): variants of the shipped learner, OutClass.
+
+Each variant changes one thing against the shipped learner (histogram gradient boosting, 400 trees, learning
+rate 0.05, 31 leaves, 40 samples per leaf, symmetrised) and is scored like ``evaluate`` (class-averaged NIG,
+AUC, LCC, NSS, 14 points within 0.05R):
+
+``train`` variants, one model per held-out class (about 13-16 minutes each on one core; ``--part I/N`` splits
+the classes over processes, ``--save`` keeps the raw held-out predictions, ``score`` merges parts):
+
+* ``loss=poisson``: the Poisson deviance in place of squared error (S_D is a fraction of people, a count);
+* ``negatives=N``: N low-S_D vertices sampled per mesh instead of 3,000;
+* ``tips``: 28 more columns, for 7 properties (AGD, HKS101, HKS51, 10GD, Blur(|MinCurv|,2),
+  Blur(|GaussCurv|,2), Blur(Saliency0.5,1)) the geodesic distance to the nearest local maximum (within
+  0.05R) and the ratio to that local maximum, with their percentiles;
+* ``context``: a second stage on the 202 columns plus 15 columns of context from a first-stage prediction
+  (``--stage1``: its raw held-out predictions): the prediction, its mirror image, their mean, its blurs,
+  local maxima within 0.02R and 0.05R and the ratio to them.  The first-stage predictions of the training
+  meshes come from models that saw the held-out class, which favours this variant; it still lost.
+
+``post`` variants, on saved raw (unsymmetrised) held-out predictions, seconds each:
+
+* ``blend``: ``(1 - a) p + a p(T(v))`` for several ``a`` (``a = 0.5`` is the shipped symmetrisation);
+* ``dilate``: grey-scale dilation (maximum over a geodesic ring of r R, by edge hops) after symmetrising;
+* ``refine``: each greedy point moved to the prediction-weighted centroid of its r R neighbourhood, with
+  the separation D kept around the moved point.
+
+    .venv/bin/python benchmarks/bench_model.py --configs boosting:symmetrize=0 --protocols outclass \\
+        --save-predictions held_out/           # the raw shipped-learner predictions, for post and context
+    .venv/bin/python benchmarks/model_variants.py train tips --part 0/2 --save tips0.npz   # and 1/2 beside it
+    .venv/bin/python benchmarks/model_variants.py score tips0.npz+tips1.npz
+    .venv/bin/python benchmarks/model_variants.py post held_out/boosting_symmetrize_0-outclass.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+DATA = ROOT.parent / "shared" / "data" / "shrec07"
+
+import numpy as np  # noqa: E402
+
+TIP_COLUMNS = ("AGD", "HKS101", "HKS51", "10GD", "Blur(|MinCurv|,2)", "Blur(|GaussCurv|,2)", "Blur(Saliency0.5,1)")
+
+
+def mirror(e, p):
+    """``p(T(v))`` where the symmetry map is defined, ``p(v)`` elsewhere."""
+    q = np.array(p, dtype=np.float64)
+    if e.symmetry_map is None:
+        return q
+    t = np.asarray(e.symmetry_map)
+    ok = (t >= 0) & (t < len(q))
+    q[ok] = np.asarray(p, dtype=np.float64)[t[ok]]
+    return q
+
+
+def ring_max(mesh, values, radius):
+    """Maximum of ``values`` over the vertices within ``radius`` (in R) edge hops of each vertex."""
+    a = mesh.adjacency.tocsr().copy()
+    a.data[:] = 1.0
+    out = np.asarray(values, dtype=np.float64).copy()
+    for _ in range(max(1, int(round(radius * mesh.R / mesh.mean_edge_length)))):
+        nb = a.multiply(out[None, :]).tocsr()
+        m = np.maximum.reduceat(np.r_[nb.data, 0.0], nb.indptr[:-1]) if nb.nnz else out.copy()
+        m[np.diff(nb.indptr) == 0] = -np.inf
+        out = np.maximum(out, m)
+    return out
+
+
+def tip_columns(e):
+    from scipy.sparse.csgraph import dijkstra
+
+    from schelling_addon.core.filters import percentile
+
+    index = {n: i for i, n in enumerate(e.names)}
+    cols = []
+    for name in TIP_COLUMNS:
+        f = e.X[:, index[name]].astype(np.float64)
+        f = f - f.min()
+        peak = ring_max(e.mesh, f, 0.05)
+        d = dijkstra(e.mesh.adjacency, directed=False, indices=np.flatnonzero(f >= peak - 1e-12), min_only=True)
+        d = d / e.mesh.R
+        d[~np.isfinite(d)] = d[np.isfinite(d)].max() if np.isfinite(d).any() else 1.0
+        cols += [d, f / np.maximum(peak, 1e-12)]
+    plain = np.stack(cols, axis=1)
+    return np.hstack([plain, percentile(plain)]).astype(np.float32)
+
+
+def context_columns(e, p):
+    from schelling_addon.core.blur import BlurSet
+    from schelling_addon.core.filters import percentile
+
+    p = np.clip(np.asarray(p, dtype=np.float64), 0.0, None)
+    m = mirror(e, p)
+    s = 0.5 * (p + m)
+    b = BlurSet(e.mesh).blur_levels(s, (1, 2, 3, 4))
+    cols = [p, m, s, p / max(p.max(), 1e-9), percentile(p[:, None])[:, 0]] + [b[k] for k in (1, 2, 3, 4)]
+    for r in (0.02, 0.05):
+        peak = ring_max(e.mesh, s, r)
+        cols += [peak, s / np.maximum(peak, 1e-9)]
+    cols += [s - b[2], s - b[4]]
+    return np.stack(cols, axis=1).astype(np.float32)
+
+
+def load(args):
+    from schelling_addon.core.training import load_examples
+
+    return load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
+
+
+def score(examples, preds, name, symmetrise=True):
+    from schelling_addon.core.evaluation import class_means, mesh_scores
+    from schelling_addon.core.model import symmetrize
+
+    per_mesh = {}
+    for e in examples:
+        p = np.asarray(preds[e.key], dtype=np.float64)
+        if symmetrise and e.symmetry_map is not None:
+            p = symmetrize(p, e.symmetry_map)
+        per_mesh[e.key] = mesh_scores(e.mesh, e.sd, e.sp, np.clip(p, 0.0, 1.0))
+    o, _ = class_means(per_mesh, {e.key: e.cls for e in examples})
+    print(f"{name:34s} NIG {o['nig']:.3f} AUC {o['auc']:.3f} LCC {o['lcc']:.3f} NSS {o['nss']:.2f} "
+          f"points {o['points']:.3f}", flush=True)
+    return o
+
+
+def read_parts(spec):
+    out = {}
+    for f in spec.split("+"):
+        out.update(dict(np.load(f)))
+    return out
+
+
+def train(args):
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    from schelling_addon.core.training import NEGATIVES_PER_MESH, training_rows
+
+    ex = load(args)
+    loss, negatives, extra = "squared_error", NEGATIVES_PER_MESH, None
+    key, _, value = args.variant.partition("=")
+    if key == "loss":
+        loss = value
+    elif key == "negatives":
+        negatives = int(value)
+    elif key == "tips":
+        extra = {e.key: tip_columns(e) for e in ex}
+    elif key == "context":
+        if not args.stage1:
+            raise SystemExit("context needs --stage1 (raw held-out predictions of the shipped learner)")
+        first = read_parts(args.stage1)
+        extra = {e.key: context_columns(e, first[e.key]) for e in ex}
+    elif key != "shipped":
+        raise SystemExit(f"unknown variant {args.variant!r}")
+    if extra is not None:
+        ex = [dataclasses.replace(e, X=np.hstack([e.X, extra[e.key]])) for e in ex]
+    classes = sorted({e.cls for e in ex})
+    if args.part:
+        i, n = map(int, args.part.split("/"))
+        classes = classes[i::n]
+    t0 = time.perf_counter()
+    preds = {}
+    for c in classes:
+        X, y, w, _ = training_rows([e for e in ex if e.cls != c], negatives=negatives)
+        reg = HistGradientBoostingRegressor(loss=loss, max_iter=400, learning_rate=0.05, max_leaf_nodes=31,
+                                            min_samples_leaf=40, l2_regularization=1.0, early_stopping=False,
+                                            random_state=0).fit(X, y, sample_weight=w)
+        for e in ex:
+            if e.cls == c:
+                preds[e.key] = reg.predict(e.X).astype(np.float32)
+        print(f"{c}: {len(y)} rows [{time.perf_counter() - t0:.0f} s]", flush=True)
+    if args.save:
+        np.savez_compressed(args.save, **preds)
+    if not args.part:
+        score(ex, preds, args.variant)
+    return 0
+
+
+def post(args):
+    from schelling_addon.core.evaluation import CONSISTENCY_RADIUS, class_means, point_distances
+    from schelling_addon.core.geodesic import distances_from
+    from schelling_addon.core.model import symmetrize
+    from schelling_addon.core.schelling import POINTS_D, POINTS_K
+
+    ex = load(args)
+    raw = read_parts(args.predictions)
+    for a in (0.0, 0.2, 0.3, 0.4, 0.5):
+        score(ex, {e.key: (1 - a) * raw[e.key] + a * mirror(e, raw[e.key]) for e in ex}, f"blend a={a:g}",
+              symmetrise=False)
+    sym = {}
+    for e in ex:
+        p = raw[e.key].astype(np.float64)
+        sym[e.key] = np.clip(symmetrize(p, e.symmetry_map) if e.symmetry_map is not None else p, 0.0, 1.0)
+    for r in (0.01, 0.02):
+        score(ex, {e.key: ring_max(e.mesh, sym[e.key], r) + 1e-3 * sym[e.key] for e in ex},
+              f"dilate r={r:g}R", symmetrise=False)
+
+    def refined(mesh, s, r, q=0.5):
+        order = np.lexsort((np.arange(len(s)), -s))
+        blocked = np.zeros(len(s), dtype=bool)
+        chosen = []
+        for v in order:
+            if len(chosen) >= POINTS_K:
+                break
+            if blocked[v]:
+                continue
+            u = v
+            d = distances_from(mesh, [v], limit=r * mesh.R)[0]
+            nb = np.flatnonzero(np.isfinite(d) & ~blocked)
+            w = np.maximum(s[nb] - q * s[v], 0.0)
+            if w.sum() > 0:
+                c = (w[:, None] * mesh.vertices[nb]).sum(axis=0) / w.sum()
+                u = nb[np.argmin(((mesh.vertices[nb] - c) ** 2).sum(axis=1))]
+            chosen.append(u)
+            blocked |= distances_from(mesh, [u], limit=POINTS_D * mesh.R)[0] < POINTS_D * mesh.R
+            blocked[v] = True
+        return np.asarray(chosen)
+
+    classes = {e.key: e.cls for e in ex}
+    for r in (0.03, 0.05, 0.08):
+        per_mesh = {}
+        for e in ex:
+            dist = point_distances(e.mesh, refined(e.mesh, sym[e.key], r), e.sp)
+            per_mesh[e.key] = {"points": float(np.mean(dist <= CONSISTENCY_RADIUS))}
+        o, _ = class_means(per_mesh, classes, metrics=("points",))
+        print(f"{'refine r=' + format(r, 'g') + 'R':34s} points {o['points']:.3f} (other metrics unchanged)",
+              flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
+    sub = ap.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train one variant, OutClass")
+    t.add_argument("variant", help="shipped, loss=poisson, negatives=N, tips or context")
+    t.add_argument("--stage1", metavar="NPZ[+NPZ]", help="raw held-out predictions (context)")
+    t.add_argument("--part", metavar="I/N", help="only every N-th held-out class from the I-th (0-based)")
+    t.add_argument("--save", metavar="NPZ", help="write the raw held-out predictions")
+    s = sub.add_parser("score", help="score saved raw predictions (parts joined with +), symmetrised")
+    s.add_argument("predictions")
+    p = sub.add_parser("post", help="post-processing variants of saved raw predictions")
+    p.add_argument("predictions")
+    args = ap.parse_args(argv)
+    if args.command == "train":
+        return train(args)
+    if args.command == "score":
+        score(load(args), read_parts(args.predictions), args.predictions[-34:])
+        return 0
+    return post(args)
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    sys.exit(main())
