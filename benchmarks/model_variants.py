@@ -1,17 +1,20 @@
-"""Exploration (docs/model.md, "What was tried", footnote ³): variants of the shipped learner, OutClass.
+"""Exploration (docs/model.md, "What was tried", footnote ³): variants of the previous default learner, OutClass.
 
-Each variant changes one thing against the shipped learner (histogram gradient boosting, 400 trees, learning
-rate 0.05, 31 leaves, 40 samples per leaf, symmetrised) and is scored like ``evaluate`` (class-averaged NIG,
-AUC, LCC, NSS, 14 points within 0.05R):
+Each variant changes one thing against the previous default (histogram gradient boosting, 400 trees,
+learning rate 0.05, 31 leaves, 40 samples per leaf, symmetrised, on the paper's 202 columns: the tip
+columns of ``core.features`` are left out here) and is scored like ``evaluate`` (class-averaged NIG, AUC,
+LCC, NSS, 14 points within 0.05R):
 
 ``train`` variants, one model per held-out class (about 13-16 minutes each on one core; ``--part I/N`` splits
 the classes over processes, ``--save`` keeps the raw held-out predictions, ``score`` merges parts):
 
 * ``loss=poisson``: the Poisson deviance in place of squared error (S_D is a fraction of people, a count);
 * ``negatives=N``: N low-S_D vertices sampled per mesh instead of 3,000;
+* ``previous``: the previous default itself;
 * ``tips``: 28 more columns, for 7 properties (AGD, HKS101, HKS51, 10GD, Blur(|MinCurv|,2),
   Blur(|GaussCurv|,2), Blur(Saliency0.5,1)) the geodesic distance to the nearest local maximum (within
-  0.05R) and the ratio to that local maximum, with their percentiles;
+  0.05R) and the ratio to that local maximum, with their percentiles: what ``core.features`` now computes,
+  in this exploration's own column layout (all values, then all percentiles);
 * ``context``: a second stage on the 202 columns plus 15 columns of context from a first-stage prediction
   (``--stage1``: its raw held-out predictions): the prediction, its mirror image, their mean, its blurs,
   local maxima within 0.02R and 0.05R and the ratio to them.  The first-stage predictions of the training
@@ -24,11 +27,10 @@ the classes over processes, ``--save`` keeps the raw held-out predictions, ``sco
 * ``refine``: each greedy point moved to the prediction-weighted centroid of its r R neighbourhood, with
   the separation D kept around the moved point.
 
-    .venv/bin/python benchmarks/bench_model.py --configs boosting:symmetrize=0 --protocols outclass \\
-        --save-predictions held_out/           # the raw shipped-learner predictions, for post and context
+    .venv/bin/python benchmarks/model_variants.py train previous --save held_out.npz   # for post and context
     .venv/bin/python benchmarks/model_variants.py train tips --part 0/2 --save tips0.npz   # and 1/2 beside it
     .venv/bin/python benchmarks/model_variants.py score tips0.npz+tips1.npz
-    .venv/bin/python benchmarks/model_variants.py post held_out/boosting_symmetrize_0-outclass.npz
+    .venv/bin/python benchmarks/model_variants.py post held_out.npz
 """
 
 from __future__ import annotations
@@ -109,9 +111,15 @@ def context_columns(e, p):
 
 
 def load(args):
+    """The 35 examples with the paper's 202 columns only (the previous default's)."""
+    from schelling_addon.core.features import family_columns
     from schelling_addon.core.training import load_examples
 
-    return load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
+    out = []
+    for e in load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache):
+        cols = family_columns(e.names)
+        out.append(dataclasses.replace(e, X=e.X[:, cols], names=[e.names[i] for i in cols]))
+    return out
 
 
 def score(examples, preds, name, symmetrise=True):
@@ -153,10 +161,10 @@ def train(args):
         extra = {e.key: tip_columns(e) for e in ex}
     elif key == "context":
         if not args.stage1:
-            raise SystemExit("context needs --stage1 (raw held-out predictions of the shipped learner)")
+            raise SystemExit("context needs --stage1 (raw held-out predictions of the previous default)")
         first = read_parts(args.stage1)
         extra = {e.key: context_columns(e, first[e.key]) for e in ex}
-    elif key != "shipped":
+    elif key != "previous":
         raise SystemExit(f"unknown variant {args.variant!r}")
     if extra is not None:
         ex = [dataclasses.replace(e, X=np.hstack([e.X, extra[e.key]])) for e in ex]
@@ -239,7 +247,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
     sub = ap.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train one variant, OutClass")
-    t.add_argument("variant", help="shipped, loss=poisson, negatives=N, tips or context")
+    t.add_argument("variant", help="previous, loss=poisson, negatives=N, tips or context")
     t.add_argument("--stage1", metavar="NPZ[+NPZ]", help="raw held-out predictions (context)")
     t.add_argument("--part", metavar="I/N", help="only every N-th held-out class from the I-th (0-based)")
     t.add_argument("--save", metavar="NPZ", help="write the raw held-out predictions")
