@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from .features import derived_names
+from .features import derived_names, parse_column
 from .metrics import IG_BINS, information_gain
 from .mesh import Mesh
 from .saliency import local_maxima
@@ -287,9 +287,9 @@ class MeshData:
 
 
 def _base_properties(items) -> list:
-    """Base property names present (as a raw column) in every item, in column order (tip columns are
-    derived, not properties of Table 1)."""
-    names = [n for n in items[0].names if not n.startswith(("%(", "|", "Blur(", "TipDist(", "TipRatio("))]
+    """Base property names present (as a raw column) in every item, in column order (a column is a base
+    property when it parses to itself: not a filter, a percentile or a tip column)."""
+    names = [n for n in items[0].names if parse_column(n)["base"] == n]
     return [n for n in names if all(n in it.names for it in items)]
 
 

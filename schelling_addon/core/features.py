@@ -70,10 +70,9 @@ def ring_max(mesh: Mesh, values, hops: int) -> np.ndarray:
     """The maximum of ``values`` over each vertex's ``hops``-ring (itself and vertices up to that many edges away)."""
     a = mesh.adjacency
     out = np.asarray(values, dtype=np.float64).copy()
-    rows = np.flatnonzero(np.diff(a.indptr) > 0)
-    for _ in range(int(hops)):
-        nb = np.maximum.reduceat(out[a.indices], a.indptr[rows]) if len(rows) else out[rows]
-        out[rows] = np.maximum(out[rows], nb)
+    rows = np.flatnonzero(np.diff(a.indptr) > 0)  # reduceat needs non-empty segments
+    for _ in range(int(hops) if len(rows) else 0):
+        out[rows] = np.maximum(out[rows], np.maximum.reduceat(out[a.indices], a.indptr[rows]))
     return out
 
 

@@ -116,8 +116,8 @@ def _law(law, n: int) -> float:
 
 def steps_for(task: str, properties=None) -> list:
     """The steps (``STEPS`` keys) a task runs: ``"interim"`` (the interim estimate and points), ``"predict"``
-    (properties, feature matrix, the model's trees, points) or ``"features"`` (properties only); ``properties``: base property
-    names (default all)."""
+    (properties, feature matrix, the model's trees, points) or ``"features"`` (properties only);
+    ``properties``: base property names (default all)."""
     if task == "interim":
         return ["check", "interim", "points"]
     if task == "qslim":
