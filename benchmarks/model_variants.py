@@ -24,6 +24,7 @@ the classes over processes, ``--save`` keeps the raw held-out predictions, ``sco
 
 * ``blend``: ``(1 - a) p + a p(T(v))`` for several ``a`` (``a = 0.5`` is the shipped symmetrisation);
 * ``dilate``: grey-scale dilation (maximum over a geodesic ring of r R, by edge hops) after symmetrising;
+* ``power``: ``p^g`` after symmetrising, g chosen per held-out class on the other classes' LCC;
 * ``refine``: each greedy point moved to the prediction-weighted centroid of its r R neighbourhood, with
   the separation D kept around the moved point.
 
@@ -205,6 +206,19 @@ def post(args):
     for e in ex:
         p = raw[e.key].astype(np.float64)
         sym[e.key] = np.clip(symmetrize(p, e.symmetry_map) if e.symmetry_map is not None else p, 0.0, 1.0)
+    # a power p^g for LCC, g chosen per held-out class on the other classes (ranks, hence the other
+    # metrics, are unchanged)
+    from schelling_addon.core.metrics import lcc
+
+    powers = (0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 2.0)
+    by_class: dict = {}
+    for e in ex:
+        by_class.setdefault(e.cls, []).append([lcc(sym[e.key] ** g, e.sd) for g in powers])
+    means = {c: np.mean(v, axis=0) for c, v in by_class.items()}
+    chosen = {c: int(np.argmax(np.mean([m for d, m in means.items() if d != c], axis=0))) for c in means}
+    print(f"{'power for LCC (nested)':34s} LCC {np.mean([means[c][chosen[c]] for c in means]):.3f} against "
+          f"{np.mean([m[powers.index(1.0)] for m in means.values()]):.3f}, powers chosen "
+          f"{sorted({powers[j] for j in chosen.values()})}", flush=True)
     for r in (0.01, 0.02):
         score(ex, {e.key: ring_max(e.mesh, sym[e.key], r) + 1e-3 * sym[e.key] for e in ex},
               f"dilate r={r:g}R", symmetrise=False)
