@@ -49,7 +49,7 @@ DATA = ROOT.parent / "shared" / "data" / "shrec07"
 
 import numpy as np  # noqa: E402
 
-TIP_COLUMNS = ("AGD", "HKS101", "HKS51", "10GD", "Blur(|MinCurv|,2)", "Blur(|GaussCurv|,2)", "Blur(Saliency0.5,1)")
+from schelling_addon.core.features import TIP_SOURCES as TIP_COLUMNS  # noqa: E402
 
 
 def mirror(e, p):
@@ -65,33 +65,18 @@ def mirror(e, p):
 
 def ring_max(mesh, values, radius):
     """Maximum of ``values`` over the vertices within ``radius`` (in R) edge hops of each vertex."""
-    a = mesh.adjacency.tocsr().copy()
-    a.data[:] = 1.0
-    out = np.asarray(values, dtype=np.float64).copy()
-    for _ in range(max(1, int(round(radius * mesh.R / mesh.mean_edge_length)))):
-        nb = a.multiply(out[None, :]).tocsr()
-        m = np.maximum.reduceat(np.r_[nb.data, 0.0], nb.indptr[:-1]) if nb.nnz else out.copy()
-        m[np.diff(nb.indptr) == 0] = -np.inf
-        out = np.maximum(out, m)
-    return out
+    from schelling_addon.core.features import ring_max as hop_max
+
+    return hop_max(mesh, values, max(1, int(round(radius * mesh.R / mesh.mean_edge_length))))
 
 
 def tip_columns(e):
-    from scipy.sparse.csgraph import dijkstra
-
+    """The tip columns of ``core.features`` (values of every source, then their percentiles)."""
+    from schelling_addon.core.features import tip_values
     from schelling_addon.core.filters import percentile
 
     index = {n: i for i, n in enumerate(e.names)}
-    cols = []
-    for name in TIP_COLUMNS:
-        f = e.X[:, index[name]].astype(np.float64)
-        f = f - f.min()
-        peak = ring_max(e.mesh, f, 0.05)
-        d = dijkstra(e.mesh.adjacency, directed=False, indices=np.flatnonzero(f >= peak - 1e-12), min_only=True)
-        d = d / e.mesh.R
-        d[~np.isfinite(d)] = d[np.isfinite(d)].max() if np.isfinite(d).any() else 1.0
-        cols += [d, f / np.maximum(peak, 1e-12)]
-    plain = np.stack(cols, axis=1)
+    plain = np.stack([v for name in TIP_COLUMNS for v in tip_values(e.mesh, e.X[:, index[name]])], axis=1)
     return np.hstack([plain, percentile(plain)]).astype(np.float32)
 
 
