@@ -15,6 +15,9 @@ count), unweighted and weighted by each tool's own best mapping of the saliency.
 * ``meshlab-raw``: MeshLab with the saliency itself as quality;
 * ``qslim``: our QSlim (``core.qslim``) with ``saliency_weights`` (the spread saliency, QSlim's own curve
   and floor);
+* ``qslim-budget``: the same QSlim with the floor searched per mesh and target (``core.qslim.budgeted``,
+  the headless default): the strongest protection whose whole-mesh error stays within 15 % of plain
+  QSlim's (each row records the floor kept and the QSlim runs of the joint search of the three targets);
 * ``paper``: QSlim with the quadrics scaled by the literal ``S_D^2`` (``paper_weights``, floor 0.01) - the
   paper's own method (section 9, Figure 11);
 
@@ -32,8 +35,10 @@ tuned on ``tune`` and reported on ``test`` too.
     .venv/bin/python benchmarks/bench_decimation.py summary FILE     # the tables again from compare's JSON
     .venv/bin/python benchmarks/bench_decimation.py tune --tool blender|meshlab|qslim [--spreads ...] ...
     .venv/bin/python benchmarks/bench_decimation.py bound [--half tune]   # weights = the salient region itself
+    .venv/bin/python benchmarks/bench_decimation.py cost [--predictions NPZ]   # the budgeted search's cost
     .venv/bin/python benchmarks/bench_decimation.py render [--meshes 9 81] [--ratio 0.05]
 
+``compare --arms qslim qslim-budget`` runs only those weighted arms (the unweighted ones always run).
 ``compare --sources predicted --predictions NPZ --json out.json`` runs the predicted arm alone with
 OutClass leave-one-out predictions (``bench_model.py --save-predictions``); ``--model PATH`` (or nothing:
 the shipped model) predicts instead, optimistically on the meshes the shipped model was trained on.
@@ -85,12 +90,12 @@ NOISE_FLOOR = 1e-5
 RAW_BLENDER = dict(spread=0.0, gamma=2.0, factor=300.0)  #: issue 9's first-pass mapping, for reference
 #: MeshLab's best mapping (``tune --tool meshlab``): quality = spread saliency ** (MESHLAB_GAMMA / 2)
 MESHLAB_SPREAD, MESHLAB_GAMMA = 0.04, 3.0
-ARMS = ("blender", "blender-raw", "meshlab", "meshlab-raw", "qslim", "paper")
+ARMS = ("blender", "blender-raw", "meshlab", "meshlab-raw", "qslim", "qslim-budget", "paper")
 TOOL = {"blender": "blender", "blender-raw": "blender", "meshlab": "meshlab", "meshlab-raw": "meshlab",
-        "qslim": "qslim", "paper": "qslim"}
+        "qslim": "qslim", "qslim-budget": "qslim", "paper": "qslim"}
 LABEL = {"blender": "Blender, shipped mapping", "blender-raw": "Blender, first-pass mapping (no spread)",
          "meshlab": "MeshLab, spread", "meshlab-raw": "MeshLab, S_D as quality", "qslim": "QSlim, spread",
-         "paper": "QSlim·S_D² (paper)"}
+         "qslim-budget": "QSlim, spread, budgeted", "paper": "QSlim·S_D² (paper)"}
 
 
 @dataclass
@@ -194,16 +199,28 @@ def _mean(rows, arm, source, ratio, half, field):
 
 
 # --- compare ---------------------------------------------------------------------------------------
-def weighted_runs(case, bl, source, faces):
-    """``{arm: ([(V, F) per ratio], seconds)}`` for every weighted arm with saliency ``source``."""
+def weighted_runs(case, bl, source, faces, arms=ARMS, refine=None):
+    """``{arm: ([(V, F) per ratio], seconds)}`` for every weighted arm in ``arms`` with saliency ``source``."""
     sd = case.sd[source]
-    out = {"blender": ([bl.run(r, saliency=sd) for r in RATIOS], 0.0),
-           "blender-raw": ([bl.run(r, saliency=sd, **RAW_BLENDER) for r in RATIOS], 0.0)}
-    if pymeshlab is not None:
+    out = {}
+    if "blender" in arms:
+        out["blender"] = ([bl.run(r, saliency=sd) for r in RATIOS], 0.0)
+    if "blender-raw" in arms:
+        out["blender-raw"] = ([bl.run(r, saliency=sd, **RAW_BLENDER) for r in RATIOS], 0.0)
+    if pymeshlab is not None and "meshlab" in arms:
         q = meshlab_quality(case.mesh, sd)
         out["meshlab"] = ([meshlab(case, faces[r], quality=q) for r in RATIOS], 0.0)
+    if pymeshlab is not None and "meshlab-raw" in arms:
         out["meshlab-raw"] = ([meshlab(case, faces[r], quality=sd) for r in RATIOS], 0.0)
+    if "qslim-budget" in arms:
+        t = time.perf_counter()
+        shots, info = cq.budgeted(case.mesh.vertices, case.mesh.faces, [faces[r] for r in RATIOS],
+                                  cq.floor_weights(case.mesh, sd),
+                                  refine=cq.REFINE if refine is None else refine)
+        out["qslim-budget"] = (shots, time.perf_counter() - t, info)
     for arm, weights in (("qslim", cq.saliency_weights(case.mesh, sd)), ("paper", cq.paper_weights(sd))):
+        if arm not in arms:
+            continue
         t = time.perf_counter()
         shots = cq.QSlim(case.mesh.vertices, case.mesh.faces, weights).run([faces[r] for r in RATIOS])
         out[arm] = (shots, time.perf_counter() - t)
@@ -248,9 +265,12 @@ def compare(args):
                     row(tool, "none", ratio, faces[ratio], plain[(tool, ratio)],
                         qslim_seconds if tool == "qslim" else 0.0)
         for source in case.sd:
-            for arm, (shots, seconds) in weighted_runs(case, bl, source, faces).items():
-                for ratio, (V, F) in zip(RATIOS, shots):
+            for arm, (shots, seconds, *info) in weighted_runs(case, bl, source, faces, args.arms,
+                                                                    args.refine).items():
+                for i, (ratio, (V, F)) in enumerate(zip(RATIOS, shots)):
                     row(arm, source, ratio, len(F), errors(case, V, F), seconds)
+                    if info:  # the budgeted search: the floor it kept and how many QSlim runs it took
+                        rows[-1].update(floor=info[0][i]["floor"], runs=info[0][i]["runs"])
         print(f"mesh {case.key:>4} {case.cls:<9} ({case.half}, {case.mesh.n_vertices} vertices, "
               f"{case.salient.sum()} salient)  qslim {qslim_seconds:.1f} s  [{time.perf_counter() - t0:.0f} s]",
               flush=True)
@@ -324,30 +344,38 @@ def summarise(rows, predictor="", mapping=None):
                  f"{_mean(rows, arm, source, r, 'all', 'whole')[0] * 1e3:.2f}" for r in RATIOS]
         name = f"{TOOL[arm]} unweighted" if source == "none" else f"{arm} ({source})"
         print(f"  {name:26s} " + "   ".join(cells))
-    print("\nPer mesh (all meshes): median weighted/unweighted salient and whole; meshes with salient ratio <= "
-          f"{TARGET_SALIENT}; meshes where Blender's weighted salient error <= MeshLab's weighted one; medians of "
-          "MeshLab / Blender and QSlim / Blender weighted salient errors:")
+    print("\nPer mesh (the meshes every arm ran on): median weighted/unweighted salient and whole (meshes with "
+          f"salient ratio <= {TARGET_SALIENT}); meshes where one tool's weighted salient error <= another's, and "
+          "the median ratio of those errors:")
     for source, ratio in itertools.product(sources, RATIOS):
         by = {arm: {r["key"]: r for r in rows if (r["arm"], r["source"], r["ratio"]) == (arm, source, ratio)}
               for arm in arms}
-        b = by["blender"]
-        keys = sorted(b)
+        by = {arm: v for arm, v in by.items() if v}
+        if not by:
+            continue
+        keys = sorted(set.intersection(*(set(v) for v in by.values())))
         line = f"  {source:9s} {ratio:4.0%}: " + "; ".join(
             f"{arm} {np.median([by[arm][k]['sal_ratio'] for k in keys]):.3f}/"
             f"{np.median([by[arm][k]['whole_ratio'] for k in keys]):.3f} "
             f"({sum(by[arm][k]['sal_ratio'] <= TARGET_SALIENT for k in keys)})"
-            for arm in ("blender", "meshlab", "qslim") if arm in by)
-        if "meshlab" in by:
-            ml = by["meshlab"]
+            for arm in ("blender", "meshlab", "qslim", "qslim-budget") if arm in by)
+        b, ml = by.get("blender"), by.get("meshlab")
+        if b and ml:
             line += (f"; Blender <= MeshLab on {sum(b[k]['salient'] <= ml[k]['salient'] for k in keys)}/{len(keys)}"
                      f"; MeshLab/Blender {np.median([ml[k]['salient'] / b[k]['salient'] for k in keys]):.3f}")
-        if "qslim" in by:
-            q = by["qslim"]
-            line += f"; QSlim/Blender {np.median([q[k]['salient'] / b[k]['salient'] for k in keys]):.3f}"
-            if "meshlab" in by:
-                line += (f"; QSlim <= MeshLab on {sum(q[k]['salient'] <= ml[k]['salient'] for k in keys)}/{len(keys)}"
-                         f"; QSlim/MeshLab {np.median([q[k]['salient'] / ml[k]['salient'] for k in keys]):.3f}")
+        for arm, name in (("qslim", "QSlim"), ("qslim-budget", "budgeted")):
+            q = by.get(arm)
+            if q and b:
+                line += f"; {name}/Blender {np.median([q[k]['salient'] / b[k]['salient'] for k in keys]):.3f}"
+            if q and ml:
+                line += (f"; {name} <= MeshLab on {sum(q[k]['salient'] <= ml[k]['salient'] for k in keys)}/{len(keys)}"
+                         f"; {name}/MeshLab {np.median([q[k]['salient'] / ml[k]['salient'] for k in keys]):.3f}")
         print(line)
+    budget = [r for r in rows if r["arm"] == "qslim-budget" and r["ratio"] == RATIOS[0]]
+    if budget:
+        print(f"\nBudgeted QSlim, per mesh and saliency, the joint search of the three targets: "
+              f"{np.mean([r['runs'] for r in budget]):.1f} QSlim runs on average ({max(r['runs'] for r in budget)} "
+              f"at most), {np.mean([r['seconds'] for r in budget]):.1f} s (max {max(r['seconds'] for r in budget):.1f})")
     q = [r["seconds"] for r in rows if r["arm"] == "qslim" and r["source"] == "none" and r["ratio"] == RATIOS[0]]
     if q:
         print(f"\nQSlim (Python) seconds per mesh and run to all three targets: mean {np.mean(q):.1f}, max {max(q):.1f}"
@@ -357,6 +385,29 @@ def summarise(rows, predictor="", mapping=None):
 def summary(args):
     data = json.loads(Path(args.json).read_text())
     summarise(data["rows"], data.get("predictor", ""), data.get("mapping"))
+
+
+# --- cost ------------------------------------------------------------------------------------------
+def cost(args):
+    """The budgeted search to one target against one plain QSlim run: runs and time, per mesh and mean."""
+    predictions = dict(np.load(args.predictions)) if args.predictions else None
+    source = "predicted" if predictions is not None else "human"
+    runs, ratio = [], []
+    for case in load_cases(args.meshes, (source,), None, predictions):
+        target = int(args.ratio * case.mesh.n_faces)
+        t = time.perf_counter()
+        cq.QSlim(case.mesh.vertices, case.mesh.faces).run([target])
+        plain = time.perf_counter() - t
+        t = time.perf_counter()
+        _, (info,) = cq.budgeted(case.mesh.vertices, case.mesh.faces, [target],
+                                 cq.floor_weights(case.mesh, case.sd[source]))
+        searched = time.perf_counter() - t
+        runs.append(info["runs"])
+        ratio.append(searched / plain)
+        print(f"mesh {case.key:>4}: {info['runs']} runs, floor {info['floor']:g}, whole {info['whole_ratio']:.3f}, "
+              f"{searched:.1f} s against {plain:.1f} s plain", flush=True)
+    print(f"\n{source} S_D, {args.ratio:.0%}: {np.mean(runs):.1f} QSlim runs on average ({min(runs)} to {max(runs)}); "
+          f"the search takes {np.mean(ratio):.1f} times one plain run on average (per mesh)")
 
 
 # --- tune ------------------------------------------------------------------------------------------
@@ -480,8 +531,8 @@ def render(args):
         for label, sal in (("unweighted", None), ("saliency", sd)):
             V, F = bl.run(args.ratio, saliency=sal)
             panels.append((label, V, F, s[tree.query(V)[1]]))  # each new vertex coloured as its nearest original
-        (V, F), = cq.QSlim(case.mesh.vertices, case.mesh.faces, cq.saliency_weights(case.mesh, sd)).run([len(F)])
-        panels.append(("qslim", V, F, s[tree.query(V)[1]]))
+        ((V, F),), _ = cq.budgeted(case.mesh.vertices, case.mesh.faces, [len(F)], cq.floor_weights(case.mesh, sd))
+        panels.append(("qslim", V, F, s[tree.query(V)[1]]))  # the headless default: spread, budget 0.15
         tiles = []
         for label, V, F, values in panels:
             bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -494,7 +545,7 @@ def render(args):
         for t in tiles:
             t.unlink()
         print(f"{sheet}: original ({case.mesh.n_faces} faces); at {args.ratio:.0%} ({len(F)} faces): Blender "
-              "unweighted, Blender with the shipped mapping, QSlim with its spread mapping (human S_D)")
+              "unweighted, Blender with the shipped mapping, QSlim with the spread and the budget (human S_D)")
 
 
 def main(argv=None):
@@ -508,6 +559,8 @@ def main(argv=None):
                    help="held-out predicted S_D per mesh key (bench_model.py --save-predictions), for the "
                         "predicted arm instead of --model")
     c.add_argument("--json", help="write every row to this JSON file")
+    c.add_argument("--refine", type=int, metavar="N", help="bisections of the budgeted search (default: the core's)")
+    c.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS, help="weighted arms to run (default: all)")
     t = sub.add_parser("tune", help="grid over one tool's mapping (selection on the tune half)")
     t.add_argument("--tool", default="blender", choices=("blender", "meshlab", "qslim"))
     t.add_argument("--meshes", nargs="+")
@@ -523,6 +576,10 @@ def main(argv=None):
     b.add_argument("--half", default="tune", choices=("all", "tune", "test"))
     b.add_argument("--factors", nargs="+", type=float, default=[30.0, 50.0, 70.0, 100.0])
     b.add_argument("--scales", nargs="+", type=float, default=[3.0, 10.0], help="QSlim: quadrics x (1 + scale)")
+    k = sub.add_parser("cost", help="the budgeted search's QSlim runs and time against one plain run")
+    k.add_argument("--meshes", nargs="+")
+    k.add_argument("--ratio", type=float, default=0.1)
+    k.add_argument("--predictions", metavar="NPZ", help="held-out predictions (default: the human S_D)")
     s = sub.add_parser("summary", help="the tables again from the JSON that compare --json wrote")
     s.add_argument("json")
     r = sub.add_parser("render", help="before/after Workbench renders into docs/images/")
@@ -531,7 +588,7 @@ def main(argv=None):
     r.add_argument("--view", default="front")
     r.add_argument("--size", type=int, default=420)
     args = ap.parse_args(argv)
-    {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary}[args.cmd](args)
+    {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary, "cost": cost}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -20,18 +20,30 @@ the classes over processes, ``--save`` keeps the raw held-out predictions, ``sco
   local maxima within 0.02R and 0.05R and the ratio to them.  The first-stage predictions of the training
   meshes come from models that saw the held-out class, which favours this variant; it still lost.
 
+With ``--columns all`` a variant runs on the 230 columns of ``core.features`` (the paper's 202 and the tip
+columns) with the shipped learner's single ensemble (``training.make_regressor``, not paired) instead:
+
+* ``base``: that ensemble itself (the 230-column member of the shipped pair);
+* ``target=sym``: trained on the symmetrised S_D, ``(S_D + S_D(T(v))) / 2`` (the mirror image of each
+  click counts as a second opinion);
+* ``target=norm``: trained on S_D scaled per mesh to the mean peak of all meshes (every mesh's peak the
+  same height, so meshes with less agreement weigh as much in the squared error).
+
 ``post`` variants, on saved raw (unsymmetrised) held-out predictions, seconds each:
 
 * ``blend``: ``(1 - a) p + a p(T(v))`` for several ``a`` (``a = 0.5`` is the shipped symmetrisation);
 * ``dilate``: grey-scale dilation (maximum over a geodesic ring of r R, by edge hops) after symmetrising;
 * ``power``: ``p^g`` after symmetrising, g chosen per held-out class on the other classes' LCC;
+* ``blur``: the prediction blurred geodesically (σ = 0, 0.01R, 0.015R, 0.02R; ``core.blur.GeodesicBlur``),
+  every metric: taking only the greedy points from the blurred one leaves the others as at σ = 0;
 * ``refine``: each greedy point moved to the prediction-weighted centroid of its r R neighbourhood, with
   the separation D kept around the moved point.
 
     .venv/bin/python benchmarks/model_variants.py train previous --save held_out.npz   # for post and context
     .venv/bin/python benchmarks/model_variants.py train tips --part 0/2 --save tips0.npz   # and 1/2 beside it
     .venv/bin/python benchmarks/model_variants.py score tips0.npz+tips1.npz
-    .venv/bin/python benchmarks/model_variants.py post held_out.npz
+    .venv/bin/python benchmarks/model_variants.py post held_out.npz [--variants blur ...]
+    .venv/bin/python benchmarks/model_variants.py train target=sym --columns all --part 0/2 --save sym0.npz
 """
 
 from __future__ import annotations
@@ -131,11 +143,65 @@ def read_parts(spec):
     return out
 
 
+def target_of(variant, examples):
+    """``{key: training target}`` of a ``target=...`` variant."""
+    from schelling_addon.core.model import symmetrize
+
+    kind = variant.partition("=")[2]
+    peaks = {e.key: float(np.max(e.sd)) for e in examples}
+    mean_peak = float(np.mean(list(peaks.values())))
+    out = {}
+    for e in examples:
+        y = np.asarray(e.sd, dtype=np.float64)
+        if kind == "sym" and e.symmetry_map is not None:
+            y = symmetrize(y, e.symmetry_map)
+        elif kind == "norm":
+            y = y * mean_peak / peaks[e.key]
+        elif kind not in ("sym", "norm"):
+            raise SystemExit(f"unknown target {kind!r} (sym or norm)")
+        out[e.key] = y
+    return out
+
+
+def train_all_columns(args):
+    """``--columns all``: the 230 columns, the shipped learner's single ensemble; ``base`` or ``target=...``."""
+    from schelling_addon.core.training import load_examples, make_regressor, training_rows
+
+    ex = load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
+    if args.variant == "base":
+        rows_of = ex
+    elif args.variant.startswith("target="):
+        y = target_of(args.variant, ex)
+        rows_of = [dataclasses.replace(e, sd=y[e.key]) for e in ex]
+    else:
+        raise SystemExit(f"--columns all runs base, target=sym or target=norm, not {args.variant!r}")
+    classes = sorted({e.cls for e in ex})
+    if args.part:
+        i, n = map(int, args.part.split("/"))
+        classes = classes[i::n]
+    t0 = time.perf_counter()
+    preds = {}
+    for c in classes:
+        X, y, w, _ = training_rows([e for e in rows_of if e.cls != c])
+        reg = make_regressor("boosting", random_state=0).fit(X, y, sample_weight=w)
+        for e in ex:
+            if e.cls == c:
+                preds[e.key] = reg.predict(e.X).astype(np.float32)
+        print(f"{c}: {len(y)} rows [{time.perf_counter() - t0:.0f} s]", flush=True)
+    if args.save:
+        np.savez_compressed(args.save, **preds)
+    if not args.part:
+        score(ex, preds, args.variant)
+    return 0
+
+
 def train(args):
     from sklearn.ensemble import HistGradientBoostingRegressor
 
     from schelling_addon.core.training import NEGATIVES_PER_MESH, training_rows
 
+    if args.columns == "all":
+        return train_all_columns(args)
     ex = load(args)
     loss, negatives, extra = "squared_error", NEGATIVES_PER_MESH, None
     key, _, value = args.variant.partition("=")
@@ -176,15 +242,18 @@ def train(args):
     return 0
 
 
+POST = ("blend", "power", "dilate", "blur", "refine")
+
+
 def post(args):
     from schelling_addon.core.evaluation import CONSISTENCY_RADIUS, class_means, point_distances
     from schelling_addon.core.geodesic import distances_from
     from schelling_addon.core.model import symmetrize
     from schelling_addon.core.schelling import POINTS_D, POINTS_K
 
-    ex = load(args)
     raw = read_parts(args.predictions)
-    for a in (0.0, 0.2, 0.3, 0.4, 0.5):
+    ex = [e for e in load(args) if e.key in raw]  # InClass predictions leave out the single-mesh classes
+    for a in (0.0, 0.2, 0.3, 0.4, 0.5) if "blend" in args.variants else ():
         score(ex, {e.key: (1 - a) * raw[e.key] + a * mirror(e, raw[e.key]) for e in ex}, f"blend a={a:g}",
               symmetrise=False)
     sym = {}
@@ -195,16 +264,17 @@ def post(args):
     # metrics, are unchanged)
     from schelling_addon.core.metrics import lcc
 
-    powers = (0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 2.0)
-    by_class: dict = {}
-    for e in ex:
-        by_class.setdefault(e.cls, []).append([lcc(sym[e.key] ** g, e.sd) for g in powers])
-    means = {c: np.mean(v, axis=0) for c, v in by_class.items()}
-    chosen = {c: int(np.argmax(np.mean([m for d, m in means.items() if d != c], axis=0))) for c in means}
-    print(f"{'power for LCC (nested)':34s} LCC {np.mean([means[c][chosen[c]] for c in means]):.3f} against "
-          f"{np.mean([m[powers.index(1.0)] for m in means.values()]):.3f}, powers chosen "
-          f"{sorted({powers[j] for j in chosen.values()})}", flush=True)
-    for r in (0.01, 0.02):
+    if "power" in args.variants:
+        powers = (0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 2.0)
+        by_class: dict = {}
+        for e in ex:
+            by_class.setdefault(e.cls, []).append([lcc(sym[e.key] ** g, e.sd) for g in powers])
+        means = {c: np.mean(v, axis=0) for c, v in by_class.items()}
+        chosen = {c: int(np.argmax(np.mean([m for d, m in means.items() if d != c], axis=0))) for c in means}
+        print(f"{'power for LCC (nested)':34s} LCC {np.mean([means[c][chosen[c]] for c in means]):.3f} against "
+              f"{np.mean([m[powers.index(1.0)] for m in means.values()]):.3f}, powers chosen "
+              f"{sorted({powers[j] for j in chosen.values()})}", flush=True)
+    for r in (0.01, 0.02) if "dilate" in args.variants else ():
         score(ex, {e.key: ring_max(e.mesh, sym[e.key], r) + 1e-3 * sym[e.key] for e in ex},
               f"dilate r={r:g}R", symmetrise=False)
 
@@ -230,7 +300,13 @@ def post(args):
         return np.asarray(chosen)
 
     classes = {e.key: e.cls for e in ex}
-    for r in (0.03, 0.05, 0.08):
+    if "blur" in args.variants:  # every metric of the blurred prediction: its points are the variant's
+        from schelling_addon.core.blur import GeodesicBlur
+
+        for sigma in (0.0, 0.01, 0.015, 0.02):
+            score(ex, {e.key: GeodesicBlur(e.mesh, sigma * e.mesh.R)(sym[e.key]) if sigma else sym[e.key] for e in ex},
+                  f"blur σ={sigma:g}R", symmetrise=False)
+    for r in (0.03, 0.05, 0.08) if "refine" in args.variants else ():
         per_mesh = {}
         for e in ex:
             dist = point_distances(e.mesh, refined(e.mesh, sym[e.key], r), e.sp)
@@ -246,14 +322,18 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default=str(ROOT / ".cache" / "properties"))
     sub = ap.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train one variant, OutClass")
-    t.add_argument("variant", help="previous, loss=poisson, negatives=N, tips or context")
+    t.add_argument("variant", help="previous, loss=poisson, negatives=N, tips or context; with --columns all: "
+                                    "base, target=sym or target=norm")
     t.add_argument("--stage1", metavar="NPZ[+NPZ]", help="raw held-out predictions (context)")
     t.add_argument("--part", metavar="I/N", help="only every N-th held-out class from the I-th (0-based)")
     t.add_argument("--save", metavar="NPZ", help="write the raw held-out predictions")
+    t.add_argument("--columns", choices=("family", "all"), default="family",
+                   help="family: the paper's 202 columns, the previous default (default); all: the 230 columns")
     s = sub.add_parser("score", help="score saved raw predictions (parts joined with +), symmetrised")
     s.add_argument("predictions")
     p = sub.add_parser("post", help="post-processing variants of saved raw predictions")
     p.add_argument("predictions")
+    p.add_argument("--variants", nargs="+", default=list(POST), choices=POST, help="which (default: all)")
     args = ap.parse_args(argv)
     if args.command == "train":
         return train(args)

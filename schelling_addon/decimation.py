@@ -221,7 +221,7 @@ def _forget_old_mesh(obj) -> None:
 
 def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | None = None,
                  strength: float = DEFAULT_STRENGTH, spread: float | None = None, gamma: float | None = None,
-                 floor: float | None = None, progress=None) -> dict:
+                 floor: float | None = None, budget: float | None = None, progress=None) -> dict:
     """Replace ``obj``'s mesh by QSlim's saliency-weighted decimation of it (destructive; give one target).
 
     ``ratio`` keeps that fraction of the triangles, ``faces`` aims at that many (the result is all
@@ -232,8 +232,12 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     object had them, carried over from the input vertex each output vertex came from; UV maps, other
     attributes and vertex-group weights, per-face materials and the extracted points (vertex ids) are
     not carried.  A live ``Schelling Decimate`` modifier is removed (it would decimate the result again).
+    ``budget`` (for example ``core.qslim.BUDGET``, 0.15): search the floor instead (``core.qslim.budgeted``,
+    starting at ``floor``): the strongest protection whose whole-mesh error stays within ``budget`` of
+    plain QSlim's, at about seven times the time (four to nine QSlim runs); None: the fixed mapping.
     ``progress(fraction)`` is called about once a second.  Returns ``dict(faces_before, faces_after,
-    ratio)`` (``ratio``: triangles after / before).  Raises ``ValueError`` with a one-line reason for bad
+    ratio)`` (``ratio``: triangles after / before), with ``floor`` and ``whole_ratio`` (error / plain
+    QSlim's) when ``budget`` searched.  Raises ``ValueError`` with a one-line reason for bad
     input; the object is then left unchanged.
     """
     from .core import qslim as cq
@@ -246,13 +250,23 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
         raise ValueError(f"{obj.name}: the mesh has {mesh.n_faces} triangles; QSlim needs more than 3")
     if faces is not None and not 0 < faces <= mesh.n_faces:
         raise ValueError(f"face target must be between 1 and {mesh.n_faces} (the triangles), got {faces}")
-    weights = None
-    if strength > 0:
-        mapping = {k: v for k, v in dict(spread=spread, gamma=gamma, floor=floor).items() if v is not None}
-        weights = cq.saliency_weights(mesh, _saliency(obj, saliency), strength=strength, **mapping)
+    if budget is not None and not (np.isfinite(budget) and budget >= 0.0):
+        raise ValueError(f"budget must be 0 or more, got {budget}")
     target = faces if faces is not None else max(4, int(ratio * mesh.n_faces))
-    (V, F, original), = cq.QSlim(mesh.vertices, mesh.faces, weights).run([target], progress=progress,
-                                                                        with_indices=True)
+    weights, searched = None, {}
+    if strength > 0 and budget is not None:
+        start = cq.SPREAD_FLOOR if floor is None else float(floor)
+        weights_of = cq.floor_weights(mesh, _saliency(obj, saliency), spread=spread, gamma=gamma, strength=strength)
+        ((V, F, original),), (info,) = cq.budgeted(mesh.vertices, mesh.faces, [target], weights_of, budget=budget,
+                                                   start=start, ladder=cq.FLOOR_LADDER + (start,),
+                                                   progress=progress, with_indices=True)
+        searched = dict(floor=info["floor"], whole_ratio=info["whole_ratio"])
+    else:
+        if strength > 0:
+            mapping = {k: v for k, v in dict(spread=spread, gamma=gamma, floor=floor).items() if v is not None}
+            weights = cq.saliency_weights(mesh, _saliency(obj, saliency), strength=strength, **mapping)
+        (V, F, original), = cq.QSlim(mesh.vertices, mesh.faces, weights).run([target], progress=progress,
+                                                                            with_indices=True)
     carried = attributes.read_float(old)
     me = bpy.data.meshes.new(old.name)
     me.from_pydata(V.tolist(), [], F.tolist())
@@ -270,4 +284,4 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     _forget_old_mesh(obj)
     if carried is not None:
         attributes.write_values(obj, np.asarray(carried, dtype=np.float64)[original])
-    return dict(faces_before=faces_before, faces_after=len(F), ratio=len(F) / mesh.n_faces)
+    return dict(faces_before=faces_before, faces_after=len(F), ratio=len(F) / mesh.n_faces, **searched)

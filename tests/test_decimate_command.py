@@ -72,18 +72,23 @@ def test_face_target(tmp_path):
 
 
 def test_saliency_keeps_the_salient_region(cap_blend, tmp_path):
-    kept = {}
-    for mode in ("attribute", "none"):
-        out = tmp_path / mode
+    kept, runs = {}, {}
+    for mode, extra in (("attribute", ["--budget", "off"]), ("attribute", []), ("none", [])):
+        out = tmp_path / f"{mode}{len(extra)}"
         assert main(["decimate", str(cap_blend), "--ratio", "0.1", "--saliency", mode, "--out", str(out),
-                     "--quiet"]) == 0
+                     "--quiet", *extra]) == 0
         m = json.loads((out / "decimate-summary.json").read_text())["meshes"][0]
         assert m["saliency"] == mode and m["strength"] == (0.0 if mode == "none" else m["strength"])
         co, _ = read_ply(out / "cap.ply")
         assert ply_header_counts(out / "cap.ply") == {"vertex": len(co), "face": m["faces_after"]}
-        kept[mode] = (co[:, 2] > 0.5).mean()
+        kept[out.name], runs[out.name] = (co[:, 2] > 0.5).mean(), m
     # the cap is 25 % of the sphere's area; guided decimation keeps far more of its vertices there
-    assert kept["attribute"] > 2 * kept["none"], kept
+    assert kept["attribute2"] > 2 * kept["none0"], kept
+    # on a sphere every protected vertex costs whole-mesh accuracy: the default budget (15 % over plain
+    # QSlim's error) buys less (measured 0.41 of the kept vertices in the cap, against 0.24 plain and 0.57
+    # with the fixed mapping), and says what it spent
+    assert 1.5 * kept["none0"] < kept["attribute0"] < kept["attribute2"], kept
+    assert runs["attribute0"]["whole_ratio"] <= 1.15 and "budget" not in runs["attribute2"]
 
 
 def test_missing_attribute_and_bad_targets(tmp_path):
@@ -95,3 +100,22 @@ def test_missing_attribute_and_bad_targets(tmp_path):
     assert main(["decimate", str(DATA / "ant.ply"), "--ratio", "0.5", "--faces", "10", "--out", str(tmp_path)]) == 2
     assert main(["decimate", str(DATA / "ant.ply"), "--out", str(tmp_path)]) == 2  # a target is required
     assert main(["decimate", str(DATA / "ant.ply"), "--ratio", "1.5", "--out", str(tmp_path)]) == 1
+
+
+def test_budget_is_the_default_and_can_be_turned_off(cap_blend, tmp_path):
+    got = {}
+    for extra in ([], ["--budget", "0.05"], ["--budget", "off"]):
+        out = tmp_path / (extra[-1] if extra else "default")
+        assert main(["decimate", str(cap_blend), "--ratio", "0.1", "--saliency", "attribute", "--out", str(out),
+                     "--quiet", *extra]) == 0
+        got[out.name] = json.loads((out / "decimate-summary.json").read_text())["meshes"][0]
+    from headless.commands.decimate import BUDGET_DEFAULT
+    from schelling_addon.core.qslim import BUDGET
+
+    assert BUDGET_DEFAULT == BUDGET == got["default"]["budget"] == 0.15  # the help text says the core's default
+    assert 0 < got["default"]["whole_ratio"] <= 1.15
+    assert got["0.05"]["budget"] == 0.05 and got["0.05"]["whole_ratio"] <= 1.05
+    assert got["0.05"]["floor"] >= got["default"]["floor"]  # a smaller budget cannot afford more protection
+    assert "budget" not in got["off"] and "floor" not in got["off"]
+    for bad in ("-0.1", "many"):
+        assert main(["decimate", str(cap_blend), "--ratio", "0.1", "--budget", bad, "--out", str(tmp_path)]) == 2

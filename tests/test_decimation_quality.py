@@ -212,3 +212,33 @@ def test_headless_qslim_method_protects_more_than_the_modifier(human_mesh, human
         d = surface_distances(human_mesh.vertices, co.reshape(-1, 3), tris) / human_mesh.R
         err[method] = d[sal].mean()
     assert err["qslim"] < 0.9 * err["modifier"]  # measured 0.80 at 10 % on this mesh (human S_D)
+
+
+def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
+    from schelling_addon.core.qslim import FLOOR_LADDER, budgeted, floor_weights
+
+    sal = salient_region(human_mesh, human_sd)
+    target = human_mesh.n_faces // 10
+    (plain,) = QSlim(human_mesh.vertices, human_mesh.faces).run([target])
+    (fixed,) = QSlim(human_mesh.vertices, human_mesh.faces, saliency_weights(human_mesh, human_sd)).run([target])
+    calls = []
+    (found,), (info,) = budgeted(human_mesh.vertices, human_mesh.faces, [target], floor_weights(human_mesh, human_sd),
+                                 budget=0.15, progress=calls.append)
+    assert len(found[1]) <= target and _closed_manifold(found[1])
+    err = {k: surface_distances(human_mesh.vertices, *v) for k, v in dict(plain=plain, fixed=fixed, found=found).items()}
+    whole = err["found"].mean() / err["plain"].mean()
+    assert whole <= 1.15 and abs(whole - info["whole_ratio"]) < 1e-3  # the bound holds, as reported
+    assert info["floor"] in FLOOR_LADDER and info["floor"] < 0.02 and 3 <= info["runs"] <= 12
+    # it spends the budget the fixed mapping leaves: measured 0.55 of plain's salient error (fixed 0.62)
+    assert err["found"][sal].mean() < 0.95 * err["fixed"][sal].mean()
+    assert calls and calls == sorted(calls) and calls[-1] == 1.0
+    # budget 0: no worse than plain QSlim anywhere on average, still weighted (measured floor 0.2)
+    (none,), (info0,) = budgeted(human_mesh.vertices, human_mesh.faces, [target],
+                                 floor_weights(human_mesh, human_sd), budget=0.0)
+    assert surface_distances(human_mesh.vertices, *none).mean() <= err["plain"].mean() * (1 + 1e-9)
+    assert info0["whole_ratio"] <= 1.0
+    for kw in (dict(budget=-0.1), dict(start=0.03)):
+        with pytest.raises(ValueError):
+            budgeted(human_mesh.vertices, human_mesh.faces, [target], floor_weights(human_mesh, human_sd), **kw)
+    with pytest.raises(ValueError):
+        floor_weights(human_mesh, human_sd, gamma=0.0)

@@ -214,6 +214,30 @@ def test_decimate_operator_qslim_method(human):
     assert len(obj.data.polygons) == len(me.polygons)
 
 
+def test_decimate_operator_qslim_budget_is_on_by_default_and_optional(human):
+    from schelling_addon.core.decimation import salient_region, surface_distances
+    from schelling_addon.core.meshio import read_off
+
+    obj = human
+    sd = np.asarray(read_val(DATA / "9.val"))
+    src = read_off(DATA / "9.off")
+    sal = salient_region(src, sd)
+    err = {}
+    for use in (True, False):
+        me = obj.data.copy()
+        attributes.write_values(obj, sd)
+        assert bpy.ops.schelling.decimate(method="QSLIM", ratio=0.1, qslim_use_budget=use) == {"FINISHED"}
+        V = np.array([tuple(v.co) for v in obj.data.vertices])
+        F = np.array([tuple(p.vertices) for p in obj.data.polygons])
+        assert 520 <= len(F) <= 527
+        d = surface_distances(src.vertices, V, F)
+        err[use] = (d[sal].mean(), d.mean())
+        obj.data = me  # the original mesh again for the other setting
+    # the budget buys salient-region accuracy with whole-mesh error (measured 0.55 / 1.09 against 0.62 / 1.04
+    # of plain QSlim's on this mesh)
+    assert err[True][0] < 0.95 * err[False][0] and err[True][1] > err[False][1]
+
+
 def test_decimate_needs_saliency_unless_strength_zero(human):
     obj = human
     with pytest.raises(RuntimeError, match="Predict first"):

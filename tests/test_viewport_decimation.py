@@ -165,5 +165,18 @@ def test_qslim_object_bad_input_changes_nothing(human):
         with pytest.raises(ValueError):
             qslim_object(obj, **kw)
         assert len(obj.data.polygons) == 5274
+    for budget in (-0.5, float("nan")):
+        with pytest.raises(ValueError, match="budget"):
+            qslim_object(obj, saliency=s, ratio=0.5, budget=budget)
+        assert len(obj.data.polygons) == 5274
     res = qslim_object(obj, faces=1000, strength=0.0)  # plain QSlim, no saliency needed
     assert res["faces_after"] <= 1000 and attributes.read_float(obj.data) is None
+
+
+def test_qslim_object_with_a_budget_reports_what_it_kept(human):
+    from schelling_addon.decimation import qslim_object
+
+    obj, s = human
+    res = qslim_object(obj, saliency=s, ratio=0.1, budget=0.15)
+    assert 520 <= res["faces_after"] <= 527 and 0.9 < res["whole_ratio"] <= 1.15
+    assert res["floor"] < 0.02  # the human S_D on this mesh leaves budget: a stronger floor than the fixed one

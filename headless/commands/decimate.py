@@ -3,6 +3,9 @@
 --method qslim (the default): the paper's method, QSlim with the quadrics scaled by the spread
 distribution (``schelling_addon.decimation.qslim_object``, the add-on's Decimate with Method QSlim):
 the strongest protection of the salient region measured (issue 9: docs/decimation.md); all triangles.
+With --budget B (default 0.15) QSlim searches, per mesh, the strongest protection whose whole-mesh error
+stays within B of plain QSlim's (``core.qslim.budgeted``, four to nine QSlim runs instead of one);
+--budget off uses the fixed mapping (one run).
 --method modifier: Blender's Decimate modifier (collapse) driven by the distribution
 (``schelling_addon.decimation.decimate_object``, the add-on's default Decimate), applied: faster on very
 large meshes, weaker protection, quads kept where Blender can.  Either way the result is written to
@@ -41,8 +44,29 @@ def add_arguments(p):
     p.add_argument("--method", choices=METHODS, default="qslim",
                    help="qslim (default): QSlim with saliency-scaled quadrics, the paper's method and the strongest "
                         "protection; modifier: Blender's Decimate modifier, faster on very large meshes")
+    p.add_argument("--budget", type=_budget, default=None, metavar="B",
+                   help=f"qslim: allow the whole-mesh error to rise this fraction above plain QSlim's and protect the "
+                        f"salient region as much as that allows (default {BUDGET_DEFAULT:g}); 'off': the fixed mapping")
     add_model_argument(p)
     add_limit_argument(p)
+
+
+BUDGET_DEFAULT = 0.15  #: ``core.qslim.BUDGET`` (not imported here: the parser is built before bpy is)
+
+
+def _budget(text):
+    """``--budget``: a fraction of 0 or more, or ``off`` (returned as -1)."""
+    import argparse
+
+    if text.strip().lower() in ("off", "none", "no"):
+        return -1.0
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number or 'off': {text!r}") from None
+    if not (value >= 0.0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be 0 or more (or 'off'), got {text}")
+    return value
 
 
 def export_ply(obj, path) -> None:
@@ -66,6 +90,7 @@ def run(args) -> int:
     from schelling_addon import attributes
     from schelling_addon.core.decimation import DEFAULT_STRENGTH
     from schelling_addon.core.predict import predict_mesh
+    from schelling_addon.core.qslim import BUDGET
     from schelling_addon.decimation import decimate_object, qslim_object
     from schelling_addon.importers import MESH_EXTENSIONS, import_mesh_file
     from schelling_addon.mesh_data import mesh_from_object
@@ -77,6 +102,7 @@ def run(args) -> int:
     if args.faces is not None and args.faces < 1:
         raise ValueError(f"--faces must be 1 or more, got {args.faces}")
     strength = DEFAULT_STRENGTH if args.strength is None else args.strength
+    budget = BUDGET if args.budget is None else None if args.budget < 0 else args.budget
     if not 0.0 <= strength <= 1.0:
         raise ValueError(f"--strength must be in [0, 1], got {strength}")
     model = load_model(args.model) if args.saliency in ("auto", "model") else None
@@ -107,12 +133,14 @@ def run(args) -> int:
             n_vertices, n_faces = len(im.obj.data.vertices), len(im.obj.data.polygons)
             if args.method == "qslim" and not (args.faces is not None and args.faces >= n_faces):
                 # QSlim is Python: refuse (one line, the estimate) above the limit before predicting
-                check_mesh(n_vertices, args, "qslim", key=im.key)
+                searching = budget is not None and strength > 0 and args.saliency != "none"
+                check_mesh(n_vertices, args, "qslim-budget" if searching else "qslim", key=im.key)
             values, s, source, warnings = saliency_of(im)
             if args.faces is not None and args.faces >= n_faces:  # already at or below the target
                 res = {"faces_before": n_faces, "faces_after": n_faces, "ratio": 1.0}
             elif args.method == "qslim":
-                res = qslim_object(im.obj, saliency=values, ratio=args.ratio, faces=args.faces, strength=s)
+                res = qslim_object(im.obj, saliency=values, ratio=args.ratio, faces=args.faces, strength=s,
+                                   budget=budget)
             else:
                 res = decimate_object(im.obj, saliency=values, ratio=args.ratio, faces=args.faces, strength=s,
                                       apply=True)
@@ -122,6 +150,8 @@ def run(args) -> int:
                             "faces_after": res["faces_after"], "ratio": round(res["ratio"], 6),
                             "saliency": source, "strength": s, "method": args.method, "outputs": [str(ply)],
                             "warnings": warnings})
+            if "floor" in res:  # the budgeted search: what it kept
+                records[-1].update(budget=budget, floor=res["floor"], whole_ratio=res["whole_ratio"])
         return Outcome(records)
 
     def outputs(path):

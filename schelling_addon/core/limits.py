@@ -56,6 +56,10 @@ MEMORY_INTERIM = (23.5, 1.00)
 #: --subdivide 2 3``: 7.1 s and 136 s, the time grows faster than the collapses as valences grow), and its
 #: peak memory (0.56 GB and 1.6 GB)
 QSLIM_TIME = (0.33, 2.13)
+#: time of the budgeted search (``core.qslim.budgeted``, task ``"qslim-budget"``) over one plain QSlim run: 7.0 on
+#: average over the 35 SHREC'07 meshes to 10 % with held-out predictions (6.2 QSlim runs, 4 to 9, plus the
+#: saliency's blur and the error measurements; ``docs/decimation.md``)
+BUDGET_FACTOR = 7.0
 MEMORY_QSLIM = (96.0, 1.00)
 #: the largest mesh the constants were measured on (beyond it, estimates are extrapolated)
 MEASURED_UP_TO = 100_320
@@ -120,10 +124,10 @@ def steps_for(task: str, properties=None) -> list:
     ``properties``: base property names (default all)."""
     if task == "interim":
         return ["check", "interim", "points"]
-    if task == "qslim":
+    if task in ("qslim", "qslim-budget"):
         return ["qslim"]
     if task not in ("predict", "features"):
-        raise ValueError(f"unknown task {task!r} (interim, predict, features or qslim)")
+        raise ValueError(f"unknown task {task!r} (interim, predict, features, qslim or qslim-budget)")
     from .properties import PROPERTY_NAMES, provider_of
 
     keys = []
@@ -152,7 +156,10 @@ def estimate(n_vertices: int, task: str = "predict", properties=None) -> Estimat
     """Estimated time and peak memory of ``task`` (see :func:`steps_for`) on a mesh of ``n_vertices``."""
     n = int(n_vertices)
     steps = {k: _law(QSLIM_TIME if k == "qslim" else STEPS[k], n) for k in steps_for(task, properties)}
-    mem = _law({"interim": MEMORY_INTERIM, "qslim": MEMORY_QSLIM}.get(task, MEMORY_ALL), n)
+    if task == "qslim-budget":
+        steps["qslim"] *= BUDGET_FACTOR
+    mem = _law({"interim": MEMORY_INTERIM, "qslim": MEMORY_QSLIM,
+                "qslim-budget": MEMORY_QSLIM}.get(task, MEMORY_ALL), n)
     return Estimate(vertices=n, task=task, seconds=sum(steps.values()), megabytes=mem, steps=steps)
 
 
@@ -205,7 +212,7 @@ def check_size(n_vertices: int, task: str = "predict", limit=None, properties=No
     est = estimate(n_vertices, task, properties)
     lim = max_vertices(limit)
     first = ("use Blender's Decimate modifier instead (Blender: Saliency Decimate, Method Modifier; command line: "
-             "run.py decimate --method modifier)" if task == "qslim" else
+             "run.py decimate --method modifier)" if task.startswith("qslim") else
              "decimate it first (Blender: Saliency Decimate with Strength 0; command line: run.py decimate MESH "
              "--faces N --saliency none --method modifier)")
     way = (f"{first}, or raise the limit (--max-vertices, {ENV_MAX_VERTICES}, or the add-on's "

@@ -14,6 +14,13 @@ The literal ``S_D^2`` (``floor = 0``) gives zero quadrics wherever nobody clicke
 collapse at no cost and to arbitrary places, so :func:`paper_weights` keeps a floor (0.01 by default:
 the salient peak weighs 100 times the rest, the range MeshLab's own quality weighting uses).
 
+The budgeted search (:func:`budgeted`, the default of the headless ``decimate`` and of *Method → QSlim*)
+runs QSlim several times per target: plain once, then with the floor of the weights walked along
+``FLOOR_LADDER`` until the whole-mesh error would exceed ``1 + budget`` times plain QSlim's.  A fixed
+mapping spends the whole-mesh budget unevenly (some meshes pay 30 % for their protection, others 2 %);
+per mesh, the search spends it all, which is what brings the salient-region error with a predicted S_D
+near issue 9's 30 % (``docs/decimation.md``).
+
 Speed, honestly: the greedy loop is Python (a heap of candidate collapses, sets of faces per vertex,
 positions and faces in lists), with each edge's 3x3 solve and each flip check in plain floats, and numpy
 batches only around vertices of high valence.  Measured on the shared 2-core machine
@@ -31,11 +38,19 @@ import heapq
 import numpy as np
 
 __all__ = ["PAPER_FLOOR", "SPREAD", "SPREAD_GAMMA", "SPREAD_FLOOR", "paper_weights", "saliency_weights",
-           "vertex_quadrics", "QSlim", "simplify"]
+           "vertex_quadrics", "QSlim", "simplify", "BUDGET", "FLOOR_LADDER", "floor_weights",
+           "budgeted"]
 
 PAPER_FLOOR = 0.01  #: weight where S_D is 0: the peak then weighs 100 times the rest (see the module docstring)
 #: QSlim's own tuned mapping (``benchmarks/bench_decimation.py tune --tool qslim``, see :func:`saliency_weights`)
 SPREAD, SPREAD_GAMMA, SPREAD_FLOOR = 0.03, 2.0, 0.02
+#: the budgeted search (:func:`budgeted`): the whole-mesh error may rise this much above plain QSlim's at the
+#: same face count (issue 9's bound), and the floors it walks, weakest first (1.0 is plain QSlim)
+BUDGET = 0.15
+FLOOR_LADDER = (1.0, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005, 0.0002, 0.0001)
+REFINE = 1  #: bisections of the budgeted search after the ladder walk
+#: errors below this many R are floating-point noise (a flat part decimates with errors of 1e-7 R)
+NOISE_FLOOR = 1e-5
 BOUNDARY_WEIGHT = 100.0  #: weight of the boundary constraint planes (Garland and Heckbert section 5)
 _SINGULAR = 1e-10  #: relative determinant below which the optimal position is not trusted
 #: above this many edges to re-cost, or faces to check, a collapse uses numpy's batch instead of plain Python
@@ -81,6 +96,25 @@ def saliency_weights(mesh, saliency, spread: float = SPREAD, gamma: float = SPRE
         raise ValueError(f"strength must be in [0, 1], got {strength}")
     w = floor + (1.0 - floor) * spread_saliency(mesh, saliency, spread) ** gamma
     return 1.0 - strength * (1.0 - w)
+
+
+def floor_weights(mesh, saliency, spread: float | None = None, gamma: float | None = None,
+                  strength: float = 1.0):
+    """``weights_of(floor)``: :func:`saliency_weights` for any floor, the saliency spread once (for
+    :func:`budgeted`).  ``spread`` and ``gamma`` default to the shipped mapping's; same errors."""
+    from .decimation import spread_saliency
+
+    spread = SPREAD if spread is None else spread
+    gamma = SPREAD_GAMMA if gamma is None else gamma
+    saliency_weights(mesh, np.zeros(mesh.n_vertices), spread, gamma, SPREAD_FLOOR, strength)  # checks the options
+    s = spread_saliency(mesh, saliency, spread) ** gamma
+
+    def weights_of(floor):
+        if not 0.0 <= floor <= 1.0:
+            raise ValueError(f"floor must be in [0, 1], got {floor}")
+        return 1.0 - strength * (1.0 - (floor + (1.0 - floor) * s))
+
+    return weights_of
 
 
 def _plane_quadrics(normals, offsets, weights):
@@ -342,3 +376,103 @@ class QSlim:
 def simplify(vertices, faces, targets, weights=None):
     """QSlim to each face target in one pass; ``weights`` scale the vertex quadrics (see :func:`paper_weights`)."""
     return QSlim(vertices, faces, weights).run(targets)
+
+
+def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start: float = SPREAD_FLOOR,
+             ladder=FLOOR_LADDER, refine: int = REFINE, progress=None, with_indices=False):
+    """The strongest saliency weighting whose whole-mesh error stays within ``budget`` of plain QSlim's.
+
+    ``weights_of(floor)`` gives the quadric weights for a floor (for example ``floor + (1 - floor) s^gamma``
+    of the spread saliency ``s``).  Plain QSlim runs once to each of ``targets``: its error ``e0`` is the
+    mean distance from the input vertices to its result (exact point-to-triangle distances,
+    ``core.decimation.surface_distances``).  Then, per target, the search starts at floor ``start`` and
+    walks ``ladder``: towards smaller floors (stronger protection) while the error ``e`` stays within
+    ``e <= (1 + budget) e0``, stopping at the first step over it; towards larger floors (weaker) until it
+    is within; floor 1 is plain QSlim itself.  Then ``refine`` bisections: a run halfway (geometrically)
+    between the floor kept and its nearest neighbour over the budget, kept if within (a second one moved
+    the 35 meshes' mean salient ratio by 0.005 or less for one more run per target: ``REFINE = 1``).  Both errors
+    are floored at ``NOISE_FLOOR`` R (R = sqrt of the surface area).  Each step is one QSlim run for every target still walking that way, so a search
+    costs four to nine runs (6.2 on average over the 35 SHREC'07 meshes to 10 %, about seven times the
+    time of one).  Why: a fixed mapping spends the budget unevenly - protection that is cheap on one mesh
+    is ruinous on another - while per mesh this keeps the bound that issue 9 sets on average, and spends
+    it (measured in ``docs/decimation.md``).
+
+    Returns ``(results, info)``: the results as :meth:`QSlim.run` gives them, in the order of
+    ``targets``, and per target ``dict(floor, whole_ratio, runs)`` (``whole_ratio`` = e / e0 of the
+    result kept, ``runs`` the QSlim runs of the whole call).  ``progress(fraction)`` is called about once a second.  Raises ``ValueError`` for a
+    negative budget or a ``start`` that is not in ``ladder``.
+    """
+    from .decimation import surface_distances
+
+    if not (np.isfinite(budget) and budget >= 0.0):
+        raise ValueError(f"budget must be 0 or more, got {budget}")
+    ladder = sorted(set(float(f) for f in ladder) | {1.0}, reverse=True)
+    if float(start) not in ladder:
+        raise ValueError(f"start floor {start} is not one of the ladder's {ladder}")
+    targets = [int(t) for t in targets]
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    noise = NOISE_FLOOR * float(np.sqrt(0.5 * np.linalg.norm(np.cross(e1, e2), axis=1).sum()))
+    runs = [0]
+    expected = 5.0  # runs a search usually takes, for the progress bar
+
+    def run(floor, ts):
+        done = runs[0]
+        runs[0] += 1
+        report = None if progress is None else (lambda x: progress(min(0.99, (done + x) / expected)))
+        w = None if floor == 1.0 else weights_of(floor)
+        shots = QSlim(v, f, w).run(ts, progress=report, with_indices=with_indices)
+        errs = [max(float(surface_distances(v, s[0], s[1]).mean()), noise) for s in shots]
+        return dict(zip(ts, zip(shots, errs)))
+
+    plain = run(1.0, sorted(set(targets)))
+    best = {t: (plain[t][0], 1.0, 1.0) for t in plain}  # result, floor, whole ratio
+    index = {t: ladder.index(float(start)) for t in plain}
+    step = {t: 0 for t in plain}  # +1 stronger, -1 weaker, 0 not yet decided, None finished
+    over: dict = {}
+    while True:
+        todo: dict = {}
+        for t in plain:
+            if step[t] is None:
+                continue
+            i = index[t] + (step[t] or 0)
+            if not 0 <= i < len(ladder) or ladder[i] == 1.0:
+                step[t] = None  # past the strongest floor, or back at plain QSlim (already the best)
+                continue
+            todo.setdefault(ladder[i], []).append(t)
+        if not todo:
+            break
+        for floor, ts in sorted(todo.items()):
+            got = run(floor, ts)
+            for t in ts:
+                shot, err = got[t]
+                ratio = err / plain[t][1]
+                within = ratio <= 1.0 + budget
+                index[t] = ladder.index(floor)
+                if within:
+                    best[t] = (shot, floor, ratio)
+                else:
+                    over[t] = floor  # the nearest floor over the budget so far
+                if step[t] == 0:
+                    step[t] = 1 if within else -1
+                elif (step[t] == 1 and not within) or (step[t] == -1 and within):
+                    step[t] = None
+    # bisections between the floor kept and its neighbour over the budget (on the log scale)
+    for _ in range(int(refine)):
+        todo = {}
+        for t in plain:
+            if t in over:
+                todo.setdefault(float(np.sqrt(best[t][1] * over[t])), []).append(t)
+        for floor, ts in sorted(todo.items()):
+            got = run(floor, ts)
+            for t in ts:
+                shot, err = got[t]
+                if err / plain[t][1] <= 1.0 + budget:
+                    best[t] = (shot, floor, err / plain[t][1])
+                else:
+                    over[t] = floor
+    if progress is not None:
+        progress(1.0)
+    info = [dict(floor=best[t][1], whole_ratio=round(best[t][2], 4), runs=runs[0]) for t in targets]
+    return [best[t][0] for t in targets], info

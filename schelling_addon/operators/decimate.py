@@ -16,7 +16,8 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from .. import attributes
 from ..core.decimation import DEFAULT_FACTOR, DEFAULT_FLOOR, DEFAULT_GAMMA, DEFAULT_SPREAD, DEFAULT_STRENGTH
-from ..core.qslim import SPREAD as QSLIM_SPREAD, SPREAD_FLOOR as QSLIM_FLOOR, SPREAD_GAMMA as QSLIM_GAMMA
+from ..core.qslim import BUDGET as QSLIM_BUDGET, SPREAD as QSLIM_SPREAD, SPREAD_FLOOR as QSLIM_FLOOR
+from ..core.qslim import SPREAD_GAMMA as QSLIM_GAMMA
 from ..core.limits import SizeLimitError, check_size, max_vertices
 from ..decimation import MAX_STEPS, MODIFIER_NAME, decimate_object, qslim_object
 from ..preferences import pref
@@ -64,6 +65,12 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
                                "salient vertex has 1)", default=QSLIM_FLOOR, min=0.001, max=1.0, precision=3)
     qslim_gamma: FloatProperty(name="Gamma", description="QSlim: curve of the spread saliency to quadric scale",
                                default=QSLIM_GAMMA, min=0.05, max=10.0)
+    qslim_use_budget: BoolProperty(name="Error Budget", description="QSlim: search the strongest protection whose "
+                                   "whole-mesh error stays within the budget of plain QSlim's (4-9 QSlim runs; "
+                                   "Floor is where the search starts)", default=True)
+    qslim_budget: FloatProperty(name="Budget", description="QSlim: how much more whole-mesh error than plain QSlim "
+                                "the protection may cost (0.15: 15 %)", default=QSLIM_BUDGET, min=0.0, soft_max=0.5,
+                                precision=2, subtype="FACTOR")
     apply: BoolProperty(name="Apply", description="Apply the modifier (destructive) instead of keeping it live",
                         default=False)
 
@@ -81,6 +88,11 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
         if self.method == "QSLIM":
             for name in ("qslim_spread", "qslim_floor", "qslim_gamma"):
                 col.prop(self, name)
+            row = layout.row(align=True)
+            row.prop(self, "qslim_use_budget")
+            sub = row.row(align=True)
+            sub.enabled = self.qslim_use_budget
+            sub.prop(self, "qslim_budget")
         else:
             for name in ("spread", "factor", "floor", "gamma"):
                 col.prop(self, name)
@@ -98,7 +110,8 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
         qslim = self.method == "QSLIM"
         if qslim:
             try:  # QSlim is Python: refuse (with the estimate) above the add-on's Largest mesh
-                check_size(len(obj.data.vertices), "qslim", max_vertices(pref("max_vertices", None)), name=obj.name)
+                task = "qslim-budget" if self.qslim_use_budget and self.strength > 0 else "qslim"
+                check_size(len(obj.data.vertices), task, max_vertices(pref("max_vertices", None)), name=obj.name)
             except SizeLimitError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
@@ -112,6 +125,7 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
                 if qslim:
                     res = qslim_object(obj, strength=self.strength, spread=self.qslim_spread,
                                        floor=self.qslim_floor, gamma=self.qslim_gamma,
+                                       budget=self.qslim_budget if self.qslim_use_budget else None,
                                        progress=lambda fraction: wm.progress_update(int(100 * fraction)), **target)
                 else:
                     res = decimate_object(obj, strength=self.strength, apply=self.apply, floor=self.floor,
@@ -126,6 +140,8 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
         if others and not (self.apply or qslim):
             self.report({"WARNING"}, f"{obj.name}: face counts include modifiers {', '.join(others)}")
         how = "QSlim, applied" if qslim else "applied" if self.apply else f"modifier '{MODIFIER_NAME}'"
+        if "floor" in res:
+            how += f"; floor {res['floor']:g}, whole-mesh error {res['whole_ratio']:.2f} x plain QSlim's"
         self.report({"INFO"}, f"Schelling: {obj.name} {res['faces_before']} -> {res['faces_after']} faces "
                               f"({how}, ratio {res['ratio']:.4f}) in {time.perf_counter() - t0:.2f} s")
         return {"FINISHED"}
