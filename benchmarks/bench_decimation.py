@@ -86,7 +86,7 @@ RADII = (0.03, 0.05, 0.1)  #: salient-region radii recorded (issue 9's measure i
 TARGET_SALIENT, TARGET_WHOLE = 0.70, 1.15  #: issue 9: salient error >= 30 % lower, whole error <= 15 % higher
 #: errors below this (in R) are floating-point noise: a flat CAD part (table 152, 10 %) decimates with salient
 #: errors of 1e-7 R, and the ratio of two such errors says nothing; the robust summary floors both errors here
-NOISE_FLOOR = 1e-5
+NOISE_FLOOR = cq.NOISE_FLOOR
 RAW_BLENDER = dict(spread=0.0, gamma=2.0, factor=300.0)  #: issue 9's first-pass mapping, for reference
 #: MeshLab's best mapping (``tune --tool meshlab``): quality = spread saliency ** (MESHLAB_GAMMA / 2)
 MESHLAB_SPREAD, MESHLAB_GAMMA = 0.04, 3.0
@@ -375,7 +375,8 @@ def summarise(rows, predictor="", mapping=None):
     if budget:
         print(f"\nBudgeted QSlim, per mesh and saliency, the joint search of the three targets: "
               f"{np.mean([r['runs'] for r in budget]):.1f} QSlim runs on average ({max(r['runs'] for r in budget)} "
-              f"at most), {np.mean([r['seconds'] for r in budget]):.1f} s (max {max(r['seconds'] for r in budget):.1f})")
+              f"at most), {np.mean([r['seconds'] for r in budget]):.1f} s "
+              f"(max {max(r['seconds'] for r in budget):.1f})")
     q = [r["seconds"] for r in rows if r["arm"] == "qslim" and r["source"] == "none" and r["ratio"] == RATIOS[0]]
     if q:
         print(f"\nQSlim (Python) seconds per mesh and run to all three targets: mean {np.mean(q):.1f}, max {max(q):.1f}"
@@ -588,7 +589,8 @@ def main(argv=None):
     r.add_argument("--view", default="front")
     r.add_argument("--size", type=int, default=420)
     args = ap.parse_args(argv)
-    {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary, "cost": cost}[args.cmd](args)
+    commands = {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary, "cost": cost}
+    commands[args.cmd](args)
 
 
 if __name__ == "__main__":

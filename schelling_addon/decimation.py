@@ -256,6 +256,8 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     weights, searched = None, {}
     if strength > 0 and budget is not None:
         start = cq.SPREAD_FLOOR if floor is None else float(floor)
+        if not 0.0 < start <= 1.0:
+            raise ValueError(f"floor must be in (0, 1], got {floor}")
         weights_of = cq.floor_weights(mesh, _saliency(obj, saliency), spread=spread, gamma=gamma, strength=strength)
         ((V, F, original),), (info,) = cq.budgeted(mesh.vertices, mesh.faces, [target], weights_of, budget=budget,
                                                    start=start, ladder=cq.FLOOR_LADDER + (start,),

@@ -225,7 +225,8 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
     (found,), (info,) = budgeted(human_mesh.vertices, human_mesh.faces, [target], floor_weights(human_mesh, human_sd),
                                  budget=0.15, progress=calls.append)
     assert len(found[1]) <= target and _closed_manifold(found[1])
-    err = {k: surface_distances(human_mesh.vertices, *v) for k, v in dict(plain=plain, fixed=fixed, found=found).items()}
+    runs = dict(plain=plain, fixed=fixed, found=found)
+    err = {k: surface_distances(human_mesh.vertices, *v) for k, v in runs.items()}
     whole = err["found"].mean() / err["plain"].mean()
     assert whole <= 1.15 and abs(whole - info["whole_ratio"]) < 1e-3  # the bound holds, as reported
     assert info["floor"] in FLOOR_LADDER and info["floor"] < 0.02 and 3 <= info["runs"] <= 12

@@ -169,6 +169,9 @@ def test_qslim_object_bad_input_changes_nothing(human):
         with pytest.raises(ValueError, match="budget"):
             qslim_object(obj, saliency=s, ratio=0.5, budget=budget)
         assert len(obj.data.polygons) == 5274
+    with pytest.raises(ValueError, match="floor"):
+        qslim_object(obj, saliency=s, ratio=0.5, budget=0.15, floor=2.0)
+    assert len(obj.data.polygons) == 5274
     res = qslim_object(obj, faces=1000, strength=0.0)  # plain QSlim, no saliency needed
     assert res["faces_after"] <= 1000 and attributes.read_float(obj.data) is None
 

@@ -17,9 +17,9 @@ the salient peak weighs 100 times the rest, the range MeshLab's own quality weig
 The budgeted search (:func:`budgeted`, the default of the headless ``decimate`` and of *Method → QSlim*)
 runs QSlim several times per target: plain once, then with the floor of the weights walked along
 ``FLOOR_LADDER`` until the whole-mesh error would exceed ``1 + budget`` times plain QSlim's.  A fixed
-mapping spends the whole-mesh budget unevenly (some meshes pay 30 % for their protection, others 2 %);
-per mesh, the search spends it all, which is what brings the salient-region error with a predicted S_D
-near issue 9's 30 % (``docs/decimation.md``).
+mapping spends the whole-mesh budget unevenly (on the SHREC'07 meshes its whole-mesh error ranges from
+0.74 to 2.06 times plain QSlim's); the search spends it all on every mesh, which is what brings the
+salient-region error with a predicted S_D to about issue 9's 30 % (``docs/decimation.md``).
 
 Speed, honestly: the greedy loop is Python (a heap of candidate collapses, sets of faces per vertex,
 positions and faces in lists), with each edge's 3x3 solve and each flip check in plain floats, and numpy
@@ -38,8 +38,8 @@ import heapq
 import numpy as np
 
 __all__ = ["PAPER_FLOOR", "SPREAD", "SPREAD_GAMMA", "SPREAD_FLOOR", "paper_weights", "saliency_weights",
-           "vertex_quadrics", "QSlim", "simplify", "BUDGET", "FLOOR_LADDER", "floor_weights",
-           "budgeted"]
+           "vertex_quadrics", "QSlim", "simplify", "BUDGET", "FLOOR_LADDER", "REFINE", "NOISE_FLOOR",
+           "floor_weights", "budgeted"]
 
 PAPER_FLOOR = 0.01  #: weight where S_D is 0: the peak then weighs 100 times the rest (see the module docstring)
 #: QSlim's own tuned mapping (``benchmarks/bench_decimation.py tune --tool qslim``, see :func:`saliency_weights`)
@@ -390,17 +390,18 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
     ``e <= (1 + budget) e0``, stopping at the first step over it; towards larger floors (weaker) until it
     is within; floor 1 is plain QSlim itself.  Then ``refine`` bisections: a run halfway (geometrically)
     between the floor kept and its nearest neighbour over the budget, kept if within (a second one moved
-    the 35 meshes' mean salient ratio by 0.005 or less for one more run per target: ``REFINE = 1``).  Both errors
-    are floored at ``NOISE_FLOOR`` R (R = sqrt of the surface area).  Each step is one QSlim run for every target still walking that way, so a search
-    costs four to nine runs (6.2 on average over the 35 SHREC'07 meshes to 10 %, about seven times the
-    time of one).  Why: a fixed mapping spends the budget unevenly - protection that is cheap on one mesh
-    is ruinous on another - while per mesh this keeps the bound that issue 9 sets on average, and spends
-    it (measured in ``docs/decimation.md``).
+    the 35 meshes' mean salient ratio by 0.005 or less for one more run per target: ``REFINE = 1``).
+    Both errors are floored at ``NOISE_FLOOR`` R (R = sqrt of the surface area).  Each step is one QSlim
+    run for every target still walking that way, so a search costs four to nine runs (6.2 on average over
+    the 35 SHREC'07 meshes to 10 %, about seven times the time of one; ``bench_decimation.py cost``).
+    Why: a fixed mapping spends the budget unevenly - protection that is cheap on one mesh is ruinous on
+    another - while per mesh this keeps the bound that issue 9 sets on average, and spends it (measured
+    in ``docs/decimation.md``).
 
     Returns ``(results, info)``: the results as :meth:`QSlim.run` gives them, in the order of
     ``targets``, and per target ``dict(floor, whole_ratio, runs)`` (``whole_ratio`` = e / e0 of the
-    result kept, ``runs`` the QSlim runs of the whole call).  ``progress(fraction)`` is called about once a second.  Raises ``ValueError`` for a
-    negative budget or a ``start`` that is not in ``ladder``.
+    result kept, ``runs`` the QSlim runs of the whole call).  ``progress(fraction)`` is called about once
+    a second.  Raises ``ValueError`` for a negative budget or a ``start`` that is not in ``ladder``.
     """
     from .decimation import surface_distances
 
@@ -415,7 +416,7 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
     e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
     noise = NOISE_FLOOR * float(np.sqrt(0.5 * np.linalg.norm(np.cross(e1, e2), axis=1).sum()))
     runs = [0]
-    expected = 5.0  # runs a search usually takes, for the progress bar
+    expected = 6.0  # runs a search usually takes (6.2 measured), for the progress bar
 
     def run(floor, ts):
         done = runs[0]
