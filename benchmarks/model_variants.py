@@ -163,18 +163,11 @@ def target_of(variant, examples):
     return out
 
 
-def train_all_columns(args):
-    """``--columns all``: the 230 columns, the shipped learner's single ensemble; ``base`` or ``target=...``."""
-    from schelling_addon.core.training import load_examples, make_regressor, training_rows
+def outclass(args, ex, rows_of, fit, **rows):
+    """One model per held-out class (``--part``: a share of them), ``fit(X, y, w)`` on the training rows of
+    ``rows_of`` (``ex`` with its training target), predicting ``ex``; saves and scores as ``train`` says."""
+    from schelling_addon.core.training import training_rows
 
-    ex = load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
-    if args.variant == "base":
-        rows_of = ex
-    elif args.variant.startswith("target="):
-        y = target_of(args.variant, ex)
-        rows_of = [dataclasses.replace(e, sd=y[e.key]) for e in ex]
-    else:
-        raise SystemExit(f"--columns all runs base, target=sym or target=norm, not {args.variant!r}")
     classes = sorted({e.cls for e in ex})
     if args.part:
         i, n = map(int, args.part.split("/"))
@@ -182,8 +175,8 @@ def train_all_columns(args):
     t0 = time.perf_counter()
     preds = {}
     for c in classes:
-        X, y, w, _ = training_rows([e for e in rows_of if e.cls != c])
-        reg = make_regressor("boosting", random_state=0).fit(X, y, sample_weight=w)
+        X, y, w, _ = training_rows([e for e in rows_of if e.cls != c], **rows)
+        reg = fit(X, y, w)
         for e in ex:
             if e.cls == c:
                 preds[e.key] = reg.predict(e.X).astype(np.float32)
@@ -195,10 +188,26 @@ def train_all_columns(args):
     return 0
 
 
+def train_all_columns(args):
+    """``--columns all``: the 230 columns, the shipped learner's single ensemble; ``base`` or ``target=...``."""
+    from schelling_addon.core.training import load_examples, make_regressor
+
+    ex = load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
+    if args.variant == "base":
+        rows_of = ex
+    elif args.variant.startswith("target="):
+        y = target_of(args.variant, ex)
+        rows_of = [dataclasses.replace(e, sd=y[e.key]) for e in ex]
+    else:
+        raise SystemExit(f"--columns all runs base, target=sym or target=norm, not {args.variant!r}")
+    return outclass(args, ex, rows_of, lambda X, y, w: make_regressor("boosting", random_state=0).fit(
+        X, y, sample_weight=w))
+
+
 def train(args):
     from sklearn.ensemble import HistGradientBoostingRegressor
 
-    from schelling_addon.core.training import NEGATIVES_PER_MESH, training_rows
+    from schelling_addon.core.training import NEGATIVES_PER_MESH
 
     if args.columns == "all":
         return train_all_columns(args)
@@ -220,26 +229,9 @@ def train(args):
         raise SystemExit(f"unknown variant {args.variant!r}")
     if extra is not None:
         ex = [dataclasses.replace(e, X=np.hstack([e.X, extra[e.key]])) for e in ex]
-    classes = sorted({e.cls for e in ex})
-    if args.part:
-        i, n = map(int, args.part.split("/"))
-        classes = classes[i::n]
-    t0 = time.perf_counter()
-    preds = {}
-    for c in classes:
-        X, y, w, _ = training_rows([e for e in ex if e.cls != c], negatives=negatives)
-        reg = HistGradientBoostingRegressor(loss=loss, max_iter=400, learning_rate=0.05, max_leaf_nodes=31,
-                                            min_samples_leaf=40, l2_regularization=1.0, early_stopping=False,
-                                            random_state=0).fit(X, y, sample_weight=w)
-        for e in ex:
-            if e.cls == c:
-                preds[e.key] = reg.predict(e.X).astype(np.float32)
-        print(f"{c}: {len(y)} rows [{time.perf_counter() - t0:.0f} s]", flush=True)
-    if args.save:
-        np.savez_compressed(args.save, **preds)
-    if not args.part:
-        score(ex, preds, args.variant)
-    return 0
+    return outclass(args, ex, ex, lambda X, y, w: HistGradientBoostingRegressor(
+        loss=loss, max_iter=400, learning_rate=0.05, max_leaf_nodes=31, min_samples_leaf=40, l2_regularization=1.0,
+        early_stopping=False, random_state=0).fit(X, y, sample_weight=w), negatives=negatives)
 
 
 POST = ("blend", "power", "dilate", "blur", "refine")

@@ -215,7 +215,7 @@ def test_headless_qslim_method_protects_more_than_the_modifier(human_mesh, human
 
 
 def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
-    from schelling_addon.core.qslim import FLOOR_LADDER, budgeted, floor_weights
+    from schelling_addon.core.qslim import budgeted, floor_weights
 
     sal = salient_region(human_mesh, human_sd)
     target = human_mesh.n_faces // 10
@@ -229,7 +229,8 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
     err = {k: surface_distances(human_mesh.vertices, *v) for k, v in runs.items()}
     whole = err["found"].mean() / err["plain"].mean()
     assert whole <= 1.15 and abs(whole - info["whole_ratio"]) < 1e-3  # the bound holds, as reported
-    assert info["floor"] in FLOOR_LADDER and info["floor"] < 0.02 and 3 <= info["runs"] <= 12
+    assert 0 < info["floor"] < 0.02  # stronger than the fixed floor (a ladder floor, or a bisection between two)
+    assert 3 <= info["runs"] <= 12
     # it spends the budget the fixed mapping leaves: measured 0.55 of plain's salient error (fixed 0.62)
     assert err["found"][sal].mean() < 0.95 * err["fixed"][sal].mean()
     assert calls and calls == sorted(calls) and calls[-1] == 1.0
@@ -237,7 +238,7 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
     (none,), (info0,) = budgeted(human_mesh.vertices, human_mesh.faces, [target],
                                  floor_weights(human_mesh, human_sd), budget=0.0)
     assert surface_distances(human_mesh.vertices, *none).mean() <= err["plain"].mean() * (1 + 1e-9)
-    assert info0["whole_ratio"] <= 1.0
+    assert info0["whole_ratio"] <= 1.0 and info0["floor"] < 1.0
     for kw in (dict(budget=-0.1), dict(start=0.03)):
         with pytest.raises(ValueError):
             budgeted(human_mesh.vertices, human_mesh.faces, [target], floor_weights(human_mesh, human_sd), **kw)

@@ -13,8 +13,8 @@ import pytest
 import schelling_addon
 from schelling_addon import attributes
 from schelling_addon.core import limits
-from schelling_addon.core.limits import (BUDGET_FACTOR, DEFAULT_MAX_VERTICES, ENV_MAX_VERTICES, SizeLimitError, check_size,
-                                         estimate, max_vertices, steps_for)
+from schelling_addon.core.limits import (BUDGET_FACTOR, DEFAULT_MAX_VERTICES, ENV_MAX_VERTICES, SizeLimitError,
+                                         check_size, estimate, max_vertices, steps_for)
 from schelling_addon.core.meshio import write_off
 from schelling_addon.mesh_data import new_mesh_object
 from conftest import DATA, ROOT
@@ -204,7 +204,7 @@ def test_qslim_estimate_and_refusal():
     with pytest.raises(SizeLimitError, match="use Blender's Decimate modifier instead"):
         check_size(MILLION, "qslim", limit=DEFAULT_MAX_VERTICES, name="big")
     assert check_size(200_000, "qslim", limit=DEFAULT_MAX_VERTICES, memory_mb=None).seconds < 600  # 200k works
-    # the budgeted search runs QSlim about six times: the estimate says so, the refusal is the same
+    # the budgeted search takes about seven times one QSlim run: the estimate says so, the refusal is the same
     assert steps_for("qslim-budget") == ["qslim"]
     assert estimate(42_194, "qslim-budget").seconds == pytest.approx(BUDGET_FACTOR * est[1].seconds)
     with pytest.raises(SizeLimitError, match="qslim-budget would take .*use Blender's Decimate modifier instead"):
