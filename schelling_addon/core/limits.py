@@ -158,8 +158,7 @@ def estimate(n_vertices: int, task: str = "predict", properties=None) -> Estimat
     steps = {k: _law(QSLIM_TIME if k == "qslim" else STEPS[k], n) for k in steps_for(task, properties)}
     if task == "qslim-budget":
         steps["qslim"] *= BUDGET_FACTOR
-    mem = _law({"interim": MEMORY_INTERIM, "qslim": MEMORY_QSLIM,
-                "qslim-budget": MEMORY_QSLIM}.get(task, MEMORY_ALL), n)
+    mem = _law(MEMORY_QSLIM if task.startswith("qslim") else MEMORY_INTERIM if task == "interim" else MEMORY_ALL, n)
     return Estimate(vertices=n, task=task, seconds=sum(steps.values()), megabytes=mem, steps=steps)
 
 
