@@ -16,8 +16,10 @@ count), unweighted and weighted by each tool's own best mapping of the saliency.
 * ``qslim``: our QSlim (``core.qslim``) with ``saliency_weights`` (the spread saliency, QSlim's own curve
   and floor);
 * ``qslim-budget``: the same QSlim with the floor searched per mesh and target (``core.qslim.budgeted``,
-  the headless default): the strongest protection whose whole-mesh error stays within 15 % of plain
-  QSlim's (each row records the floor kept and the QSlim runs of the joint search of the three targets);
+  the headless default): of the runs whose whole-mesh error stays within 15 % of plain QSlim's, the one
+  with the least saliency-weighted error (each row records the floor kept, its weighted ratio and the
+  QSlim runs of the joint search of the three targets; ``--select strongest --patience 0`` is the
+  search before 2026-12-24);
 * ``paper``: QSlim with the quadrics scaled by the literal ``S_D^2`` (``paper_weights``, floor 0.01) - the
   paper's own method (section 9, Figure 11);
 
@@ -199,8 +201,9 @@ def _mean(rows, arm, source, ratio, half, field):
 
 
 # --- compare ---------------------------------------------------------------------------------------
-def weighted_runs(case, bl, source, faces, arms=ARMS, refine=None):
-    """``{arm: ([(V, F) per ratio], seconds)}`` for every weighted arm in ``arms`` with saliency ``source``."""
+def weighted_runs(case, bl, source, faces, arms=ARMS, search=None):
+    """``{arm: ([(V, F) per ratio], seconds)}`` for every weighted arm in ``arms`` with saliency ``source``
+    (``search``: keyword options of ``core.qslim.budgeted`` for the budgeted arm, default the core's)."""
     sd = case.sd[source]
     out = {}
     if "blender" in arms:
@@ -215,8 +218,7 @@ def weighted_runs(case, bl, source, faces, arms=ARMS, refine=None):
     if "qslim-budget" in arms:
         t = time.perf_counter()
         shots, info = cq.budgeted(case.mesh.vertices, case.mesh.faces, [faces[r] for r in RATIOS],
-                                  cq.floor_weights(case.mesh, sd),
-                                  refine=cq.REFINE if refine is None else refine)
+                                  cq.floor_weights(case.mesh, sd), **(search or {}))
         out["qslim-budget"] = (shots, time.perf_counter() - t, info)
     for arm, weights in (("qslim", cq.saliency_weights(case.mesh, sd)), ("paper", cq.paper_weights(sd))):
         if arm not in arms:
@@ -225,6 +227,11 @@ def weighted_runs(case, bl, source, faces, arms=ARMS, refine=None):
         shots = cq.QSlim(case.mesh.vertices, case.mesh.faces, weights).run([faces[r] for r in RATIOS])
         out[arm] = (shots, time.perf_counter() - t)
     return out
+
+
+def search_options(args) -> dict:
+    """The budgeted search's options given on the command line (the others stay the core's defaults)."""
+    return {k: getattr(args, k) for k in ("refine", "patience", "select") if getattr(args, k, None) is not None}
 
 
 def compare(args):
@@ -266,11 +273,11 @@ def compare(args):
                         qslim_seconds if tool == "qslim" else 0.0)
         for source in case.sd:
             for arm, (shots, seconds, *info) in weighted_runs(case, bl, source, faces, args.arms,
-                                                                    args.refine).items():
+                                                                    search_options(args)).items():
                 for i, (ratio, (V, F)) in enumerate(zip(RATIOS, shots)):
                     row(arm, source, ratio, len(F), errors(case, V, F), seconds)
                     if info:  # the budgeted search: the floor it kept and how many QSlim runs it took
-                        rows[-1].update(floor=info[0][i]["floor"], runs=info[0][i]["runs"])
+                        rows[-1].update({k: info[0][i][k] for k in ("floor", "runs", "weighted_ratio")})
         print(f"mesh {case.key:>4} {case.cls:<9} ({case.half}, {case.mesh.n_vertices} vertices, "
               f"{case.salient.sum()} salient)  qslim {qslim_seconds:.1f} s  [{time.perf_counter() - t0:.0f} s]",
               flush=True)
@@ -561,6 +568,10 @@ def main(argv=None):
                         "predicted arm instead of --model")
     c.add_argument("--json", help="write every row to this JSON file")
     c.add_argument("--refine", type=int, metavar="N", help="bisections of the budgeted search (default: the core's)")
+    c.add_argument("--patience", type=int, metavar="N",
+                   help="floors over the budget the budgeted search walks past (default: the core's)")
+    c.add_argument("--select", choices=("weighted", "strongest"),
+                   help="the run the budgeted search keeps (default: the core's)")
     c.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS, help="weighted arms to run (default: all)")
     t = sub.add_parser("tune", help="grid over one tool's mapping (selection on the tune half)")
     t.add_argument("--tool", default="blender", choices=("blender", "meshlab", "qslim"))

@@ -233,11 +233,11 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     attributes and vertex-group weights, per-face materials and the extracted points (vertex ids) are
     not carried.  A live ``Schelling Decimate`` modifier is removed (it would decimate the result again).
     ``budget`` (for example ``core.qslim.BUDGET``, 0.15): search the floor instead (``core.qslim.budgeted``,
-    starting at ``floor``): the strongest protection whose whole-mesh error stays within ``budget`` of
-    plain QSlim's, at about seven times the time (four to nine QSlim runs); None: the fixed mapping.
-    ``progress(fraction)`` is called about once a second.  Returns ``dict(faces_before, faces_after,
-    ratio)`` (``ratio``: triangles after / before), with ``floor`` and ``whole_ratio`` (error / plain
-    QSlim's) when ``budget`` searched.  Raises ``ValueError`` with a one-line reason for bad
+    starting at ``floor``): of the runs whose whole-mesh error stays within ``budget`` of plain QSlim's,
+    the one with the least saliency-weighted error, at about eight times the time (QSlim runs); None:
+    the fixed mapping.  ``progress(fraction)`` is called about once a second.  Returns
+    ``dict(faces_before, faces_after, ratio)`` (``ratio``: triangles after / before), with ``floor``,
+    ``whole_ratio`` and ``weighted_ratio`` (the errors / plain QSlim's) when ``budget`` searched.  Raises ``ValueError`` with a one-line reason for bad
     input; the object is then left unchanged.
     """
     from .core import qslim as cq
@@ -262,7 +262,7 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
         ((V, F, original),), (info,) = cq.budgeted(mesh.vertices, mesh.faces, [target], weights_of, budget=budget,
                                                    start=start, ladder=cq.FLOOR_LADDER + (start,),
                                                    progress=progress, with_indices=True)
-        searched = dict(floor=info["floor"], whole_ratio=info["whole_ratio"])
+        searched = {k: info[k] for k in ("floor", "whole_ratio", "weighted_ratio")}
     else:
         if strength > 0:
             mapping = {k: v for k, v in dict(spread=spread, gamma=gamma, floor=floor).items() if v is not None}

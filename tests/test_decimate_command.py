@@ -114,8 +114,12 @@ def test_budget_is_the_default_and_can_be_turned_off(cap_blend, tmp_path):
 
     assert BUDGET_DEFAULT == BUDGET == got["default"]["budget"] == 0.15  # the help text says the core's default
     assert 0 < got["default"]["whole_ratio"] <= 1.15
+    # plain QSlim is one of the runs the search chooses from, by the least weighted error
+    assert 0 < got["default"]["weighted_ratio"] <= 1.0 and got["0.05"]["weighted_ratio"] <= 1.0
     assert got["0.05"]["budget"] == 0.05 and got["0.05"]["whole_ratio"] <= 1.05
-    assert got["0.05"]["floor"] >= got["default"]["floor"]  # a smaller budget cannot afford more protection
+    # on this cap a smaller budget affords less protection (measured; the search keeps the least weighted error
+    # within the budget, so this is not a law for every mesh)
+    assert got["0.05"]["floor"] >= got["default"]["floor"]
     assert "budget" not in got["off"] and "floor" not in got["off"]
     for bad in ("-0.1", "many"):
         assert main(["decimate", str(cap_blend), "--ratio", "0.1", "--budget", bad, "--out", str(tmp_path)]) == 2

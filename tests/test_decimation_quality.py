@@ -239,8 +239,39 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
                                  floor_weights(human_mesh, human_sd), budget=0.0)
     assert surface_distances(human_mesh.vertices, *none).mean() <= err["plain"].mean() * (1 + 1e-9)
     assert info0["whole_ratio"] <= 1.0 and info0["floor"] < 1.0
-    for kw in (dict(budget=-0.1), dict(start=0.03)):
+    # the walk does not depend on the choice, so "weighted" keeps a run at least as good by its criterion
+    (strong,), (info_s,) = budgeted(human_mesh.vertices, human_mesh.faces, [target],
+                                    floor_weights(human_mesh, human_sd), select="strongest")
+    assert info_s["runs"] == info["runs"] and info_s["floor"] <= info["floor"]
+    assert info["weighted_ratio"] <= info_s["weighted_ratio"] and info_s["whole_ratio"] <= 1.15
+    c = floor_weights(human_mesh, human_sd)(0.0)
+    got = [c @ surface_distances(human_mesh.vertices, *r) / (c @ err["plain"]) for r in (found, strong)]
+    assert abs(got[0] - info["weighted_ratio"]) < 1e-3 and abs(got[1] - info_s["weighted_ratio"]) < 1e-3
+    # a criterion that weighs only the rest of the mesh: protecting the salient part costs it accuracy
+    # (measured 1.21 at the strongest floor), so "weighted" keeps plain QSlim and "strongest" does not
+    rest = (~sal).astype(np.float64)
+    base = floor_weights(human_mesh, human_sd)
+    elsewhere = lambda fl: rest if fl == 0.0 else base(fl)  # noqa: E731
+    (_,), (kept,) = budgeted(human_mesh.vertices, human_mesh.faces, [target], elsewhere)
+    (_,), (forced,) = budgeted(human_mesh.vertices, human_mesh.faces, [target], elsewhere, select="strongest")
+    assert kept["floor"] == 1.0 and kept["weighted_ratio"] == 1.0
+    assert forced["floor"] < 0.02 and forced["weighted_ratio"] > 1.0
+    for kw in (dict(budget=-0.1), dict(start=0.03), dict(patience=-1), dict(select="best")):
         with pytest.raises(ValueError):
             budgeted(human_mesh.vertices, human_mesh.faces, [target], floor_weights(human_mesh, human_sd), **kw)
     with pytest.raises(ValueError):
         floor_weights(human_mesh, human_sd, gamma=0.0)
+
+
+def test_budgeted_ties_at_the_noise_floor_go_to_the_stronger_floor():
+    # a flat square decimates exactly: every error is at the noise floor, so every run is within the budget
+    # and ties on the weighted error; the search keeps the strongest floor, as "strongest" does
+    from schelling_addon.core.mesh import Mesh
+    from schelling_addon.core.qslim import FLOOR_LADDER, budgeted, floor_weights
+
+    mesh = Mesh(*grid_surface(20, 20, lambda u, v: (u, v, 0.0 * u)))
+    s = np.exp(-((mesh.vertices[:, 0] - 0.5) ** 2 + (mesh.vertices[:, 1] - 0.5) ** 2) / 0.02)
+    for select in ("weighted", "strongest"):
+        (got,), (info,) = budgeted(mesh.vertices, mesh.faces, [100], floor_weights(mesh, s), select=select)
+        assert len(got[1]) <= 100
+        assert info["floor"] == min(FLOOR_LADDER) and info["whole_ratio"] == info["weighted_ratio"] == 1.0

@@ -204,7 +204,7 @@ def test_qslim_estimate_and_refusal():
     with pytest.raises(SizeLimitError, match="use Blender's Decimate modifier instead"):
         check_size(MILLION, "qslim", limit=DEFAULT_MAX_VERTICES, name="big")
     assert check_size(200_000, "qslim", limit=DEFAULT_MAX_VERTICES, memory_mb=None).seconds < 600  # 200k works
-    # the budgeted search takes about seven times one QSlim run: the estimate says so, the refusal is the same
+    # the budgeted search takes about eight times one QSlim run: the estimate says so, the refusal is the same
     assert steps_for("qslim-budget") == ["qslim"]
     assert estimate(42_194, "qslim-budget").seconds == pytest.approx(BUDGET_FACTOR * est[1].seconds)
     with pytest.raises(SizeLimitError, match="qslim-budget would take .*use Blender's Decimate modifier instead"):

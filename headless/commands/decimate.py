@@ -3,8 +3,9 @@
 --method qslim (the default): the paper's method, QSlim with the quadrics scaled by the spread
 distribution (``schelling_addon.decimation.qslim_object``, the add-on's Decimate with Method QSlim):
 the strongest protection of the salient region measured (issue 9: docs/decimation.md); all triangles.
-With --budget B (default 0.15) QSlim searches, per mesh, the strongest protection whose whole-mesh error
-stays within B of plain QSlim's (``core.qslim.budgeted``, four to nine QSlim runs instead of one);
+With --budget B (default 0.15) QSlim searches, per mesh, the protection that keeps the salient parts best
+(the least saliency-weighted error) while the whole-mesh error stays within B of plain QSlim's
+(``core.qslim.budgeted``, four to ten QSlim runs instead of one);
 --budget off uses the fixed mapping (one run).
 --method modifier: Blender's Decimate modifier (collapse) driven by the distribution
 (``schelling_addon.decimation.decimate_object``, the add-on's default Decimate), applied: faster on very
@@ -151,7 +152,8 @@ def run(args) -> int:
                             "saliency": source, "strength": s, "method": args.method, "outputs": [str(ply)],
                             "warnings": warnings})
             if "floor" in res:  # the budgeted search: what it kept
-                records[-1].update(budget=budget, floor=res["floor"], whole_ratio=res["whole_ratio"])
+                records[-1].update(budget=budget, floor=res["floor"], whole_ratio=res["whole_ratio"],
+                                   weighted_ratio=res["weighted_ratio"])
         return Outcome(records)
 
     def outputs(path):

@@ -56,10 +56,11 @@ MEMORY_INTERIM = (23.5, 1.00)
 #: --subdivide 2 3``: 7.1 s and 136 s, the time grows faster than the collapses as valences grow), and its
 #: peak memory (0.56 GB and 1.6 GB)
 QSLIM_TIME = (0.33, 2.13)
-#: time of the budgeted search (``core.qslim.budgeted``, task ``"qslim-budget"``) over one plain QSlim run: 7.0 on
-#: average over the 35 SHREC'07 meshes to 10 % with held-out predictions (6.2 QSlim runs, 4 to 9, plus the
-#: saliency's blur and the error measurements; ``docs/decimation.md``)
-BUDGET_FACTOR = 7.0
+#: time of the budgeted search (``core.qslim.budgeted``, task ``"qslim-budget"``) over one plain QSlim run: 8.2 on
+#: average over the 35 SHREC'07 meshes to 10 % with held-out predictions (7.1 QSlim runs, 4 to 10, plus the
+#: saliency's blur and the error measurements; 7.4 with the human S_D; ``bench_decimation.py cost``,
+#: ``docs/decimation.md``)
+BUDGET_FACTOR = 8.2
 MEMORY_QSLIM = (96.0, 1.00)
 #: the largest mesh the constants were measured on (beyond it, estimates are extrapolated)
 MEASURED_UP_TO = 100_320

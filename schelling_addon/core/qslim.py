@@ -38,7 +38,8 @@ import heapq
 import numpy as np
 
 __all__ = ["PAPER_FLOOR", "SPREAD", "SPREAD_GAMMA", "SPREAD_FLOOR", "paper_weights", "saliency_weights",
-           "vertex_quadrics", "QSlim", "simplify", "BUDGET", "FLOOR_LADDER", "REFINE", "NOISE_FLOOR",
+           "vertex_quadrics", "QSlim", "simplify", "BUDGET", "FLOOR_LADDER", "REFINE", "PATIENCE",
+           "SELECT", "NOISE_FLOOR",
            "floor_weights", "budgeted"]
 
 PAPER_FLOOR = 0.01  #: weight where S_D is 0: the peak then weighs 100 times the rest (see the module docstring)
@@ -49,6 +50,8 @@ SPREAD, SPREAD_GAMMA, SPREAD_FLOOR = 0.03, 2.0, 0.02
 BUDGET = 0.15
 FLOOR_LADDER = (1.0, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005, 0.0002, 0.0001)
 REFINE = 1  #: bisections of the budgeted search after the ladder walk
+PATIENCE = 1  #: floors over the budget the stronger walk goes on past
+SELECT = "weighted"  #: which run within the budget is kept: the least saliency-weighted error
 #: errors below this many R are floating-point noise (a flat part decimates with errors of 1e-7 R)
 NOISE_FLOOR = 1e-5
 BOUNDARY_WEIGHT = 100.0  #: weight of the boundary constraint planes (Garland and Heckbert section 5)
@@ -379,34 +382,53 @@ def simplify(vertices, faces, targets, weights=None):
 
 
 def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start: float = SPREAD_FLOOR,
-             ladder=FLOOR_LADDER, refine: int = REFINE, progress=None, with_indices=False):
-    """The strongest saliency weighting whose whole-mesh error stays within ``budget`` of plain QSlim's.
+             ladder=FLOOR_LADDER, refine: int = REFINE, patience: int = PATIENCE, select: str = SELECT,
+             progress=None, with_indices=False):
+    """The saliency weighting that keeps the salient parts best while the whole-mesh error stays within
+    ``budget`` of plain QSlim's.
 
     ``weights_of(floor)`` gives the quadric weights for a floor (for example ``floor + (1 - floor) s^gamma``
     of the spread saliency ``s``).  Plain QSlim runs once to each of ``targets``: its error ``e0`` is the
     mean distance from the input vertices to its result (exact point-to-triangle distances,
     ``core.decimation.surface_distances``).  Then, per target, the search starts at floor ``start`` and
     walks ``ladder``: towards smaller floors (stronger protection) while the error ``e`` stays within
-    ``e <= (1 + budget) e0``, stopping at the first step over it; towards larger floors (weaker) until it
-    is within; floor 1 is plain QSlim itself.  Then ``refine`` bisections: a run halfway (geometrically)
-    between the floor kept and its nearest neighbour over the budget, kept if within (a second one moved
-    the 35 meshes' mean salient ratio by 0.005 or less for one more run per target: ``REFINE = 1``).
-    Both errors are floored at ``NOISE_FLOOR`` R (R = sqrt of the surface area).  Each step is one QSlim
-    run for every target still walking that way, so a search costs four to nine runs (6.2 on average over
-    the 35 SHREC'07 meshes to 10 %, about seven times the time of one; ``bench_decimation.py cost``).
-    Why: a fixed mapping spends the budget unevenly - protection that is cheap on one mesh is ruinous on
-    another - while per mesh this keeps the bound that issue 9 sets on average, and spends it (measured
-    in ``docs/decimation.md``).
+    ``e <= (1 + budget) e0``, going on past ``patience`` floors over it (the error is not monotone in the
+    floor: a stronger floor can be within again); towards larger floors (weaker) until it is within;
+    floor 1 is plain QSlim itself.  Then ``refine`` bisections: a run halfway (geometrically) between the
+    strongest floor within and the nearest stronger floor over the budget.  Both errors are floored at
+    ``NOISE_FLOOR`` R (R = sqrt of the surface area).
+
+    Of the runs within the budget (plain QSlim among them) the search keeps, with ``select="weighted"``,
+    the one with the smallest saliency-weighted error: the mean distance weighted by ``weights_of(0)``
+    (the mapping at full contrast, ``s^gamma`` for strength 1) - what the weighting is for; with
+    ``"strongest"``, the one with the smallest floor.  Measured on the 35 SHREC'07 meshes
+    (``docs/decimation.md``, same machine, same held-out predictions): ``"weighted"`` with ``patience=1``
+    against ``"strongest"`` with ``patience=0`` (the previous search) gives mean salient-region ratios of
+    0.678 / 0.707 / 0.673 against 0.679 / 0.708 / 0.693 at 10 / 5 / 2 % with the predicted S_D, and 0.602
+    / 0.622 / 0.595 against 0.602 / 0.625 / 0.606 with the human S_D, whole-mesh ratios equal or lower,
+    for one QSlim run more per mesh (9.2 against 8.2 for the three targets together).
+
+    Each step is one QSlim run for every target still walking that way, so a search to one target costs
+    four to ten runs, about eight times the time of one (``bench_decimation.py cost``: 7.1 runs and 8.2
+    times on average with the held-out predictions to 10 %).  Why: a fixed mapping spends the budget unevenly - protection
+    that is cheap on one mesh is ruinous on another - while per mesh this keeps the bound that issue 9
+    sets on average, and spends it.
 
     Returns ``(results, info)``: the results as :meth:`QSlim.run` gives them, in the order of
-    ``targets``, and per target ``dict(floor, whole_ratio, runs)`` (``whole_ratio`` = e / e0 of the
-    result kept, ``runs`` the QSlim runs of the whole call).  ``progress(fraction)`` is called about once
-    a second.  Raises ``ValueError`` for a negative budget or a ``start`` that is not in ``ladder``.
+    ``targets``, and per target ``dict(floor, whole_ratio, weighted_ratio, runs)`` (``whole_ratio`` = e /
+    e0 of the result kept, ``weighted_ratio`` the same for the saliency-weighted error, ``runs`` the QSlim
+    runs of the whole call).  ``progress(fraction)`` is called about once a second.  Raises
+    ``ValueError`` for a negative budget or patience, an unknown ``select`` or a ``start`` that is not in
+    ``ladder``.
     """
     from .decimation import surface_distances
 
     if not (np.isfinite(budget) and budget >= 0.0):
         raise ValueError(f"budget must be 0 or more, got {budget}")
+    if int(patience) < 0:
+        raise ValueError(f"patience must be 0 or more, got {patience}")
+    if select not in ("weighted", "strongest"):
+        raise ValueError(f"select must be 'weighted' or 'strongest', got {select!r}")
     ladder = sorted(set(float(f) for f in ladder) | {1.0}, reverse=True)
     if float(start) not in ladder:
         raise ValueError(f"start floor {start} is not one of the ladder's {ladder}")
@@ -415,8 +437,10 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
     f = np.asarray(faces, dtype=np.int64)
     e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
     noise = NOISE_FLOOR * float(np.sqrt(0.5 * np.linalg.norm(np.cross(e1, e2), axis=1).sum()))
+    c = np.clip(np.asarray(weights_of(0.0), dtype=np.float64), 0.0, None)
+    c = c / c.sum() if c.sum() > 0 else np.full(len(v), 1.0 / len(v))
     runs = [0]
-    expected = 6.0  # runs a search usually takes (6.2 measured), for the progress bar
+    expected = 7.0  # runs a search usually takes, for the progress bar
 
     def run(floor, ts):
         done = runs[0]
@@ -424,14 +448,21 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
         report = None if progress is None else (lambda x: progress(min(0.99, (done + x) / expected)))
         w = None if floor == 1.0 else weights_of(floor)
         shots = QSlim(v, f, w).run(ts, progress=report, with_indices=with_indices)
-        errs = [max(float(surface_distances(v, s[0], s[1]).mean()), noise) for s in shots]
-        return dict(zip(ts, zip(shots, errs)))
+        out = {}
+        for t, s in zip(ts, shots):
+            d = surface_distances(v, s[0], s[1])
+            out[t] = (s, max(float(d.mean()), noise), max(float(c @ d), noise))
+        return out
 
     plain = run(1.0, sorted(set(targets)))
-    best = {t: (plain[t][0], 1.0, 1.0) for t in plain}  # result, floor, whole ratio
+    seen = {t: {1.0: plain[t]} for t in plain}  # floor -> (result, error, weighted error)
+
+    def within(t, floor):
+        return seen[t][floor][1] <= (1.0 + budget) * plain[t][1]
+
     index = {t: ladder.index(float(start)) for t in plain}
     step = {t: 0 for t in plain}  # +1 stronger, -1 weaker, 0 not yet decided, None finished
-    over: dict = {}
+    misses = {t: 0 for t in plain}
     while True:
         todo: dict = {}
         for t in plain:
@@ -439,7 +470,7 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
                 continue
             i = index[t] + (step[t] or 0)
             if not 0 <= i < len(ladder) or ladder[i] == 1.0:
-                step[t] = None  # past the strongest floor, or back at plain QSlim (already the best)
+                step[t] = None  # past the strongest floor, or back at plain QSlim (already run)
                 continue
             todo.setdefault(ladder[i], []).append(t)
         if not todo:
@@ -447,33 +478,36 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
         for floor, ts in sorted(todo.items()):
             got = run(floor, ts)
             for t in ts:
-                shot, err = got[t]
-                ratio = err / plain[t][1]
-                within = ratio <= 1.0 + budget
+                seen[t][floor] = got[t]
                 index[t] = ladder.index(floor)
-                if within:
-                    best[t] = (shot, floor, ratio)
-                else:
-                    over[t] = floor  # the nearest floor over the budget so far
+                ok = within(t, floor)
                 if step[t] == 0:
-                    step[t] = 1 if within else -1
-                elif (step[t] == 1 and not within) or (step[t] == -1 and within):
+                    step[t] = 1 if ok else -1
+                elif step[t] == 1 and not ok:
+                    misses[t] += 1
+                    if misses[t] > int(patience):
+                        step[t] = None
+                elif step[t] == -1 and ok:
                     step[t] = None
-    # bisections between the floor kept and its neighbour over the budget (on the log scale)
+    # bisections between the strongest floor within and the nearest stronger floor over (on the log scale)
     for _ in range(int(refine)):
         todo = {}
         for t in plain:
-            if t in over:
-                todo.setdefault(float(np.sqrt(best[t][1] * over[t])), []).append(t)
+            lo = min(fl for fl in seen[t] if within(t, fl))
+            over = [fl for fl in seen[t] if fl < lo and not within(t, fl)]
+            if over:
+                todo.setdefault(float(np.sqrt(lo * max(over))), []).append(t)
         for floor, ts in sorted(todo.items()):
             got = run(floor, ts)
             for t in ts:
-                shot, err = got[t]
-                if err / plain[t][1] <= 1.0 + budget:
-                    best[t] = (shot, floor, err / plain[t][1])
-                else:
-                    over[t] = floor
+                seen[t][floor] = got[t]
     if progress is not None:
         progress(1.0)
-    info = [dict(floor=best[t][1], whole_ratio=round(best[t][2], 4), runs=runs[0]) for t in targets]
-    return [best[t][0] for t in targets], info
+    best = {}
+    for t in plain:
+        ok = [fl for fl in seen[t] if within(t, fl)]
+        # ties (errors at the noise floor, as on flat parts) go to the stronger floor
+        best[t] = min(ok, key=(lambda fl: (seen[t][fl][2], fl)) if select == "weighted" else (lambda fl: fl))
+    info = [dict(floor=best[t], whole_ratio=round(seen[t][best[t]][1] / plain[t][1], 4),
+                 weighted_ratio=round(seen[t][best[t]][2] / plain[t][2], 4), runs=runs[0]) for t in targets]
+    return [seen[t][best[t]][0] for t in targets], info

@@ -65,9 +65,9 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
                                "salient vertex has 1)", default=QSLIM_FLOOR, min=0.001, max=1.0, precision=3)
     qslim_gamma: FloatProperty(name="Gamma", description="QSlim: curve of the spread saliency to quadric scale",
                                default=QSLIM_GAMMA, min=0.05, max=10.0)
-    qslim_use_budget: BoolProperty(name="Error Budget", description="QSlim: search the strongest protection whose "
-                                   "whole-mesh error stays within the budget of plain QSlim's (4-9 QSlim runs; "
-                                   "Floor is where the search starts)", default=True)
+    qslim_use_budget: BoolProperty(name="Error Budget", description="QSlim: search the protection that keeps "
+                                   "the salient parts best while the whole-mesh error stays within the budget of "
+                                   "plain QSlim's (4-10 QSlim runs; Floor is where the search starts)", default=True)
     qslim_budget: FloatProperty(name="Budget", description="QSlim: how much more whole-mesh error than plain QSlim "
                                 "the protection may cost (0.15: 15 %)", default=QSLIM_BUDGET, min=0.0, soft_max=0.5,
                                 precision=2, subtype="FACTOR")
@@ -141,7 +141,8 @@ class SCHELLING_OT_decimate(bpy.types.Operator):
             self.report({"WARNING"}, f"{obj.name}: face counts include modifiers {', '.join(others)}")
         how = "QSlim, applied" if qslim else "applied" if self.apply else f"modifier '{MODIFIER_NAME}'"
         if "floor" in res:
-            how += f"; floor {res['floor']:g}, whole-mesh error {res['whole_ratio']:.2f} x plain QSlim's"
+            how += (f"; floor {res['floor']:g}, whole-mesh error {res['whole_ratio']:.2f} x plain QSlim's, "
+                    f"saliency-weighted {res['weighted_ratio']:.2f} x")
         self.report({"INFO"}, f"Schelling: {obj.name} {res['faces_before']} -> {res['faces_after']} faces "
                               f"({how}, ratio {res['ratio']:.4f}) in {time.perf_counter() - t0:.2f} s")
         return {"FINISHED"}
