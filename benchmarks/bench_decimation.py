@@ -418,6 +418,57 @@ def cost(args):
           f"the search takes {np.mean(ratio):.1f} times one plain run on average (per mesh)")
 
 
+CHOICE_SPREADS, CHOICE_GAMMAS = (0.02, 0.03, 0.05), (1.0, 2.0, 4.0)
+
+
+def choice(args):
+    """How much the budgeted search's choice among its runs could give.  Every run of one search per mesh
+    is kept (``budgeted(on_run=...)``); then, of the runs within the budget, each criterion keeps the one
+    with its least weighted error, scored by the true salient error / plain QSlim's.  Criteria: the spread
+    saliency ``s^gamma`` for several spreads and gammas (the search's own is 0.03R and 2), uniform (the
+    least whole-mesh error), the strongest floor (the search before 2026-12-24) and the oracle (the
+    least salient error itself, which no criterion can know)."""
+    predictions = dict(np.load(args.predictions)) if args.predictions else None
+    source = "predicted" if predictions is not None else "human"
+    res: dict = {}  # (criterion, half, ratio) -> salient ratios
+    t0 = time.perf_counter()
+    for case in load_cases(args.meshes, (source,), None, predictions):
+        bl = Blender(case)
+        targets = {len(bl.run(r)[1]): r for r in RATIOS}
+        seen: dict = {t: [] for t in targets}  # target -> [(floor, whole error, distances)]
+        cq.budgeted(case.mesh.vertices, case.mesh.faces, list(targets), cq.floor_weights(case.mesh, case.sd[source]),
+                    on_run=lambda t, floor, shot, err, _w: seen[t].append(
+                        (floor, err, cd.surface_distances(case.mesh.vertices, shot[0], shot[1]))))
+        crits = {f"s^{g:g}, spread {sp:g}R": cd.spread_saliency(case.mesh, case.sd[source], sp) ** g
+                 for sp in CHOICE_SPREADS for g in CHOICE_GAMMAS}
+        crits["uniform"] = np.ones(case.mesh.n_vertices)
+        noise = cq.NOISE_FLOOR * case.mesh.R
+        for t, ratio in targets.items():
+            plain = next(x for x in seen[t] if x[0] == 1.0)
+            ok = [x for x in seen[t] if x[1] <= (1.0 + cq.BUDGET) * plain[1]]
+
+            def sal(x):
+                return float(x[2][case.salient].mean())
+
+            picks = {name: min(ok, key=lambda x: (max(float(c @ x[2]) / c.sum(), noise), x[0]))
+                     for name, c in crits.items()}
+            picks.update(strongest=min(ok, key=lambda x: x[0]), oracle=min(ok, key=sal))
+            for name, x in picks.items():
+                for half in ("all", case.half):
+                    res.setdefault((name, half, ratio), []).append(sal(x) / sal(plain))
+        print(f"mesh {case.key:>4} ({case.half}) [{time.perf_counter() - t0:.0f} s]", flush=True)
+    print(f"\n{source} S_D: salient ratio of the run each criterion keeps among the budgeted search's runs "
+          f"within the budget (mean over meshes, {', '.join(f'{r:.0%}' for r in RATIOS)})")
+    for half in ("all", "tune", "test"):
+        names = [k[0] for k in res if k[1] == half and k[2] == RATIOS[0]]
+        if not names:
+            continue
+        print(f"\n  {half} ({len(res[(names[0], half, RATIOS[0])])} meshes)")
+        for name in names:
+            cells = "  ".join(f"{np.mean(res[(name, half, r)]):.3f}" for r in RATIOS)
+            print(f"    {name:24s} {cells}")
+
+
 # --- tune ------------------------------------------------------------------------------------------
 def tune(args):
     """A grid over one tool's mapping; the selection (lowest worst salient ratio among the settings whose
@@ -592,6 +643,9 @@ def main(argv=None):
     k.add_argument("--meshes", nargs="+")
     k.add_argument("--ratio", type=float, default=0.1)
     k.add_argument("--predictions", metavar="NPZ", help="held-out predictions (default: the human S_D)")
+    h = sub.add_parser("choice", help="how much the budgeted search's choice among its runs could give")
+    h.add_argument("--meshes", nargs="+")
+    h.add_argument("--predictions", metavar="NPZ", help="held-out predictions (default: the human S_D)")
     s = sub.add_parser("summary", help="the tables again from the JSON that compare --json wrote")
     s.add_argument("json")
     r = sub.add_parser("render", help="before/after Workbench renders into docs/images/")
@@ -600,7 +654,8 @@ def main(argv=None):
     r.add_argument("--view", default="front")
     r.add_argument("--size", type=int, default=420)
     args = ap.parse_args(argv)
-    commands = {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary, "cost": cost}
+    commands = {"compare": compare, "tune": tune, "bound": bound, "render": render, "summary": summary, "cost": cost,
+                "choice": choice}
     commands[args.cmd](args)
 
 

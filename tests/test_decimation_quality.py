@@ -240,9 +240,18 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
     assert surface_distances(human_mesh.vertices, *none).mean() <= err["plain"].mean() * (1 + 1e-9)
     assert info0["whole_ratio"] <= 1.0 and info0["floor"] < 1.0
     # the walk does not depend on the choice, so "weighted" keeps a run at least as good by its criterion
+    seen = []
     (strong,), (info_s,) = budgeted(human_mesh.vertices, human_mesh.faces, [target],
-                                    floor_weights(human_mesh, human_sd), select="strongest")
+                                    floor_weights(human_mesh, human_sd), select="strongest",
+                                    on_run=lambda *a: seen.append(a))
     assert info_s["runs"] == info["runs"] and info_s["floor"] <= info["floor"]
+    # on_run sees every run (one target: one call per run), plain QSlim first, with the errors compared
+    assert len(seen) == info_s["runs"] and seen[0][:2] == (target, 1.0)
+    e0, w0 = seen[0][3], seen[0][4]
+    within = [a for a in seen if a[3] <= 1.15 * e0]
+    assert min(a[1] for a in within) == info_s["floor"]
+    best = min(within, key=lambda a: (a[4], a[1]))
+    assert best[1] == info["floor"] and abs(best[4] / w0 - info["weighted_ratio"]) < 1e-3
     assert info["weighted_ratio"] <= info_s["weighted_ratio"] and info_s["whole_ratio"] <= 1.15
     c = floor_weights(human_mesh, human_sd)(0.0)
     got = [c @ surface_distances(human_mesh.vertices, *r) / (c @ err["plain"]) for r in (found, strong)]

@@ -383,7 +383,7 @@ def simplify(vertices, faces, targets, weights=None):
 
 def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start: float = SPREAD_FLOOR,
              ladder=FLOOR_LADDER, refine: int = REFINE, patience: int = PATIENCE, select: str = SELECT,
-             progress=None, with_indices=False):
+             progress=None, with_indices=False, on_run=None):
     """The saliency weighting that keeps the salient parts best while the whole-mesh error stays within
     ``budget`` of plain QSlim's.
 
@@ -417,7 +417,9 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
     Returns ``(results, info)``: the results as :meth:`QSlim.run` gives them, in the order of
     ``targets``, and per target ``dict(floor, whole_ratio, weighted_ratio, runs)`` (``whole_ratio`` = e /
     e0 of the result kept, ``weighted_ratio`` the same for the saliency-weighted error, ``runs`` the QSlim
-    runs of the whole call).  ``progress(fraction)`` is called about once a second.  Raises
+    runs of the whole call).  ``progress(fraction)`` is called about once a second; ``on_run(target, floor,
+    result, error, weighted_error)`` after every QSlim run, once per target it ran to (errors in model
+    units, as compared: for diagnostics such as ``bench_decimation.py choice``).  Raises
     ``ValueError`` for a negative budget or patience, an unknown ``select`` or a ``start`` that is not in
     ``ladder``.
     """
@@ -452,6 +454,8 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
         for t, s in zip(ts, shots):
             d = surface_distances(v, s[0], s[1])
             out[t] = (s, max(float(d.mean()), noise), max(float(c @ d), noise))
+            if on_run is not None:
+                on_run(t, floor, *out[t])
         return out
 
     plain = run(1.0, sorted(set(targets)))
