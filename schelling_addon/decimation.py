@@ -237,8 +237,8 @@ def qslim_object(obj, saliency=None, ratio: float | None = None, faces: int | No
     the one with the least saliency-weighted error, at about eight times the time (QSlim runs); None:
     the fixed mapping.  ``progress(fraction)`` is called about once a second.  Returns
     ``dict(faces_before, faces_after, ratio)`` (``ratio``: triangles after / before), with ``floor``,
-    ``whole_ratio`` and ``weighted_ratio`` (the errors / plain QSlim's) when ``budget`` searched.  Raises ``ValueError`` with a one-line reason for bad
-    input; the object is then left unchanged.
+    ``whole_ratio`` and ``weighted_ratio`` (the errors / plain QSlim's) when ``budget`` searched.  Raises
+    ``ValueError`` with a one-line reason for bad input; the object is then left unchanged.
     """
     from .core import qslim as cq
 

@@ -410,9 +410,9 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
 
     Each step is one QSlim run for every target still walking that way, so a search to one target costs
     four to ten runs, about eight times the time of one (``bench_decimation.py cost``: 7.1 runs and 8.2
-    times on average with the held-out predictions to 10 %).  Why: a fixed mapping spends the budget unevenly - protection
-    that is cheap on one mesh is ruinous on another - while per mesh this keeps the bound that issue 9
-    sets on average, and spends it.
+    times on average with the held-out predictions to 10 %).  Why: a fixed mapping spends the budget
+    unevenly - protection that is cheap on one mesh is ruinous on another - while per mesh this keeps the
+    bound that issue 9 sets on average, and spends it.
 
     Returns ``(results, info)``: the results as :meth:`QSlim.run` gives them, in the order of
     ``targets``, and per target ``dict(floor, whole_ratio, weighted_ratio, runs)`` (``whole_ratio`` = e /
