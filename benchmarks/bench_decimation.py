@@ -437,8 +437,7 @@ def choice(args):
         targets = {len(bl.run(r)[1]): r for r in RATIOS}
         seen: dict = {t: [] for t in targets}  # target -> [(floor, whole error, distances)]
         cq.budgeted(case.mesh.vertices, case.mesh.faces, list(targets), cq.floor_weights(case.mesh, case.sd[source]),
-                    on_run=lambda t, floor, shot, err, _w: seen[t].append(
-                        (floor, err, cd.surface_distances(case.mesh.vertices, shot[0], shot[1]))))
+                    on_run=lambda t, floor, _shot, err, _werr, d: seen[t].append((floor, err, d)))
         crits = {f"s^{g:g}, spread {sp:g}R": cd.spread_saliency(case.mesh, case.sd[source], sp) ** g
                  for sp in CHOICE_SPREADS for g in CHOICE_GAMMAS}
         crits["uniform"] = np.ones(case.mesh.n_vertices)

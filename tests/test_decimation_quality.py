@@ -248,6 +248,7 @@ def test_budgeted_search_spends_the_whole_mesh_budget(human_mesh, human_sd):
     # on_run sees every run (one target: one call per run), plain QSlim first, with the errors compared
     assert len(seen) == info_s["runs"] and seen[0][:2] == (target, 1.0)
     e0, w0 = seen[0][3], seen[0][4]
+    assert np.allclose(seen[0][5], err["plain"])  # and each run's distances per vertex
     within = [a for a in seen if a[3] <= 1.15 * e0]
     assert min(a[1] for a in within) == info_s["floor"]
     best = min(within, key=lambda a: (a[4], a[1]))

@@ -418,8 +418,9 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
     ``targets``, and per target ``dict(floor, whole_ratio, weighted_ratio, runs)`` (``whole_ratio`` = e /
     e0 of the result kept, ``weighted_ratio`` the same for the saliency-weighted error, ``runs`` the QSlim
     runs of the whole call).  ``progress(fraction)`` is called about once a second; ``on_run(target, floor,
-    result, error, weighted_error)`` after every QSlim run, once per target it ran to (errors in model
-    units, as compared: for diagnostics such as ``bench_decimation.py choice``).  Raises
+    result, error, weighted_error, distances)`` after every QSlim run, once per target it ran to (errors
+    in model units, as compared; ``distances`` per input vertex: for diagnostics such as
+    ``bench_decimation.py choice``).  Raises
     ``ValueError`` for a negative budget or patience, an unknown ``select`` or a ``start`` that is not in
     ``ladder``.
     """
@@ -455,7 +456,7 @@ def budgeted(vertices, faces, targets, weights_of, budget: float = BUDGET, start
             d = surface_distances(v, s[0], s[1])
             out[t] = (s, max(float(d.mean()), noise), max(float(c @ d), noise))
             if on_run is not None:
-                on_run(t, floor, *out[t])
+                on_run(t, floor, *out[t], d)
         return out
 
     plain = run(1.0, sorted(set(targets)))
