@@ -20,14 +20,24 @@ the classes over processes, ``--save`` keeps the raw held-out predictions, ``sco
   local maxima within 0.02R and 0.05R and the ratio to them.  The first-stage predictions of the training
   meshes come from models that saw the held-out class, which favours this variant; it still lost.
 
-With ``--columns all`` a variant runs on the 230 columns of ``core.features`` (the paper's 202 and the tip
-columns) with the shipped learner's single ensemble (``training.make_regressor``, not paired) instead:
+With ``--columns all`` a variant runs on 230 columns of ``core.features``, the paper's 202 and the tip
+columns (the shape columns of ``core.shape``, shipped after these measurements, are left out), with the
+shipped learner's single ensemble (``training.make_regressor``, not paired) instead:
 
-* ``base``: that ensemble itself (the 230-column member of the shipped pair);
+* ``base``: that ensemble itself (the 230-column member of the previous default pair);
 * ``target=sym``: trained on the symmetrised S_D, ``(S_D + S_D(T(v))) / 2`` (the mirror image of each
   click counts as a second opinion);
 * ``target=norm``: trained on S_D scaled per mesh to the mean peak of all meshes (every mesh's peak the
-  same height, so meshes with less agreement weigh as much in the squared error).
+  same height, so meshes with less agreement weigh as much in the squared error);
+* ``pair``: the previous default pair (the 230-column member averaged with one on the paper's 202);
+* ``protrusion``: that pair with 10 more columns in its 230-column member: how far a vertex stands out of
+  the surface within a ball of 0.05R, 0.1R, 0.2R and 0.3R (:func:`protrusion`), the distance to the convex
+  hull, and their percentiles.  This is the first version of ``core.shape``'s columns: the surface mean
+  is unweighted on meshes under 4,000 vertices, and the values come first, then the percentiles;
+* ``max_features=F``: the pair with each split drawn from a random share F of the columns.
+
+``curve``: the previous default pair OutClass, each held-out class predicted by a model trained on a random share of
+the other classes (``--shares``, ``--seeds``): how the scores grow with the training data.
 
 ``post`` variants, on saved raw (unsymmetrised) held-out predictions, seconds each:
 
@@ -36,6 +46,10 @@ columns) with the shipped learner's single ensemble (``training.make_regressor``
 * ``power``: ``p^g`` after symmetrising, g chosen per held-out class on the other classes' LCC;
 * ``blur``: the prediction blurred geodesically (σ = 0, 0.01R, 0.015R, 0.02R; ``core.blur.GeodesicBlur``),
   every metric: taking only the greedy points from the blurred one leaves the others as at σ = 0;
+* ``sharpen``: ``p (p / m)^b``, m the local maximum of p over r R, for r = 0.02R, 0.05R, 0.1R and b = 0.5,
+  1, 2: narrower peaks with the same heights, so the top bins of NIG can hold more of them;
+* ``bins``: which of NIG's 20 equal-count bins of the prediction the human Schelling points fall in, by
+  their S_D (weak points, picked by 12.5-20 % of the people, against strong ones);
 * ``refine``: each greedy point moved to the prediction-weighted centroid of its r R neighbourhood, with
   the separation D kept around the moved point.
 
@@ -44,6 +58,8 @@ columns) with the shipped learner's single ensemble (``training.make_regressor``
     .venv/bin/python benchmarks/model_variants.py score tips0.npz+tips1.npz
     .venv/bin/python benchmarks/model_variants.py post held_out.npz [--variants blur ...]
     .venv/bin/python benchmarks/model_variants.py train target=sym --columns all --part 0/2 --save sym0.npz
+    .venv/bin/python benchmarks/model_variants.py curve --shares 0.25 0.5 0.75 --part 0/2 --save curve0
+    .venv/bin/python benchmarks/model_variants.py score curve0-0.5-0.npz+curve1-0.5-0.npz
 """
 
 from __future__ import annotations
@@ -106,6 +122,19 @@ def context_columns(e, p):
         cols += [peak, s / np.maximum(peak, 1e-9)]
     cols += [s - b[2], s - b[4]]
     return np.stack(cols, axis=1).astype(np.float32)
+
+
+def load_230(args):
+    """The 35 examples with the columns of the pair before the shape columns: the paper's 202 and the 28 tip
+    columns, in the core's layout (``core.shape``'s columns, appended last, are dropped)."""
+    from schelling_addon.core.features import parse_column
+    from schelling_addon.core.training import load_examples
+
+    out = []
+    for e in load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache):
+        cols = [i for i, n in enumerate(e.names) if "shape" not in parse_column(n)]
+        out.append(dataclasses.replace(e, X=e.X[:, cols], names=[e.names[i] for i in cols]))
+    return out
 
 
 def load(args):
@@ -189,19 +218,141 @@ def outclass(args, ex, rows_of, fit, **rows):
 
 
 def train_all_columns(args):
-    """``--columns all``: the 230 columns, the shipped learner's single ensemble; ``base`` or ``target=...``."""
-    from schelling_addon.core.training import load_examples, make_regressor
+    """``--columns all``: the 230 columns of the pair before the shape columns; the variants of the docstring."""
+    from schelling_addon.core.training import make_regressor
 
-    ex = load_examples(DATA / "meshes", DATA / "distributions", DATA / "classes.csv", cache_dir=args.cache)
+    ex = load_230(args)
+    names = ex[0].names
+
+    def single(X, y, w):
+        return make_regressor("boosting", random_state=0).fit(X, y, sample_weight=w)
+
+    def pair(X, y, w):  # the shipped learner: the pair of a member on every column and one on the family
+        return make_regressor("boosting", feature_names=names, random_state=0).fit(X, y, sample_weight=w)
+
+    fit, rows_of = single, ex
+    key, _, value = args.variant.partition("=")
     if args.variant == "base":
-        rows_of = ex
-    elif args.variant.startswith("target="):
+        pass
+    elif key == "target":
         y = target_of(args.variant, ex)
         rows_of = [dataclasses.replace(e, sd=y[e.key]) for e in ex]
+    elif args.variant == "pair":
+        fit = pair
+    elif args.variant == "protrusion":  # appended after the tip columns: the family keeps its ids 0..201
+        ex = [dataclasses.replace(e, X=np.hstack([e.X, protrusion_columns(e.mesh)])) for e in ex]
+        fit, rows_of = pair, ex
+        if not args.part or args.part.startswith("0/"):  # each new column alone, as the best single property
+            labels = [f"Protrusion({r:g}R)" for r in PROTRUSION_SCALES] + ["HullDistance"]
+            for j, label in enumerate(labels):  # the percentile columns: in [0, 1], ranked as the values
+                col = len(names) + len(labels) + j
+                for flip, name in ((False, label), (True, "-" + label)):
+                    score(ex, {e.key: 1.0 - e.X[:, col] if flip else e.X[:, col] for e in ex}, f"alone: {name}",
+                          symmetrise=False)
+    elif key == "max_features":
+        fit = pair_subsampled(names, float(value))
     else:
-        raise SystemExit(f"--columns all runs base, target=sym or target=norm, not {args.variant!r}")
-    return outclass(args, ex, rows_of, lambda X, y, w: make_regressor("boosting", random_state=0).fit(
-        X, y, sample_weight=w))
+        raise SystemExit(f"--columns all runs base, pair, protrusion, max_features=F, target=sym or target=norm, "
+                         f"not {args.variant!r}")
+    return outclass(args, ex, rows_of, fit)
+
+
+PROTRUSION_SCALES = (0.05, 0.1, 0.2, 0.3)  #: ÷ R, the radii of the protrusion columns
+
+
+def protrusion(mesh, radius, samples=4000, seed=0):
+    """How far each vertex stands out of the surface around it: ``(v − c) · n / r``, with ``c`` the mean of
+    the area-sampled surface points within the Euclidean ball of radius ``r`` around ``v`` (4,000 samples
+    per mesh), ``n`` the vertex normal.  A multi-scale mean curvature of sorts: positive on tips and ridges."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    v, a = mesh.vertices, mesh.vertex_areas
+    idx = np.random.default_rng(seed).choice(len(v), size=min(samples, len(v)), replace=False, p=a / a.sum())
+    near = cKDTree(v).sparse_distance_matrix(cKDTree(v[idx]), radius * mesh.R, output_type="coo_matrix")
+    ball = sp.csr_matrix((np.ones_like(near.data), (near.row, near.col)), shape=(len(v), len(idx)))
+    count = np.asarray(ball.sum(axis=1)).ravel()
+    centre = (ball @ v[idx]) / np.maximum(count, 1)[:, None]
+    out = np.einsum("ij,ij->i", v - centre, mesh.vertex_normals) / (radius * mesh.R)
+    out[count == 0] = 0.0
+    return out
+
+
+def hull_distance(mesh):
+    """Distance ÷ R from each vertex to the boundary of the mesh's convex hull (0 on the hull)."""
+    from scipy.spatial import ConvexHull
+
+    v, eq = mesh.vertices, ConvexHull(mesh.vertices).equations  # n · x + d <= 0 inside
+    out = np.concatenate([np.min(-(v[s:s + 2048] @ eq[:, :3].T + eq[:, 3]), axis=1)
+                          for s in range(0, len(v), 2048)])
+    return np.maximum(out, 0.0) / mesh.R
+
+
+def protrusion_columns(mesh):
+    """The ``protrusion`` variant's 10 columns: protrusion at each of ``PROTRUSION_SCALES`` and the hull
+    distance, then their percentiles."""
+    from schelling_addon.core.filters import percentile
+
+    plain = np.stack([protrusion(mesh, r) for r in PROTRUSION_SCALES] + [hull_distance(mesh)], axis=1)
+    return np.hstack([plain, percentile(plain)]).astype(np.float32)
+
+
+def pair_subsampled(names, share):
+    """The shipped pair, each member's boosting drawing ``share`` of the columns at every split
+    (``HistGradientBoostingRegressor(max_features=share)``); predicts the mean of the two."""
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    from schelling_addon.core.features import family_columns
+    from schelling_addon.core.training import DEFAULT_CONFIG
+
+    family = family_columns(names)
+    params = dict(DEFAULT_CONFIG["params"]["boosting"], l2_regularization=1.0, max_features=share,
+                  early_stopping=False, random_state=0)
+
+    class Pair:
+        def fit(self, X, y, w):
+            self.all = HistGradientBoostingRegressor(**params).fit(X, y, sample_weight=w)
+            self.family = HistGradientBoostingRegressor(**params).fit(X[:, family], y, sample_weight=w)
+            return self
+
+        def predict(self, X):
+            return 0.5 * (self.all.predict(X) + self.family.predict(X[:, family]))
+
+    return lambda X, y, w: Pair().fit(X, y, w)
+
+
+def curve(args):
+    """OutClass with a random share of the training classes: how the pair's scores grow with the data (the
+    pair on the 230 columns before the shape columns)."""
+    from schelling_addon.core.training import make_regressor, training_rows
+
+    ex = load_230(args)
+    classes = sorted({e.cls for e in ex})
+    mine = classes
+    if args.part:
+        i, n = map(int, args.part.split("/"))
+        mine = classes[i::n]
+    for share in args.shares:
+        for seed in args.seeds:
+            t0, preds, sizes = time.perf_counter(), {}, []
+            for c in mine:
+                others = [d for d in classes if d != c]
+                rng = np.random.default_rng([seed, classes.index(c)])
+                kept = set(rng.choice(others, size=max(1, int(round(share * len(others)))), replace=False).tolist())
+                train_ex = [e for e in ex if e.cls in kept]
+                X, y, w, _ = training_rows(train_ex)
+                reg = make_regressor("boosting", feature_names=ex[0].names, random_state=0).fit(X, y, sample_weight=w)
+                for e in ex:
+                    if e.cls == c:
+                        preds[e.key] = reg.predict(e.X).astype(np.float32)
+                sizes.append(len(train_ex))
+            print(f"share {share:g} seed {seed}: {len(mine)} held-out classes, {np.mean(sizes):.1f} training meshes "
+                  f"on average [{time.perf_counter() - t0:.0f} s]", flush=True)
+            if args.save:
+                np.savez_compressed(f"{args.save}-{share:g}-{seed}.npz", **preds)
+            if not args.part:
+                score(ex, preds, f"share {share:g} seed {seed} ({np.mean(sizes):.1f} meshes)")
+    return 0
 
 
 def train(args):
@@ -234,7 +385,7 @@ def train(args):
         early_stopping=False, random_state=0).fit(X, y, sample_weight=w), negatives=negatives)
 
 
-POST = ("blend", "power", "dilate", "blur", "refine")
+POST = ("blend", "power", "dilate", "blur", "refine", "sharpen", "bins")
 
 
 def post(args):
@@ -269,6 +420,29 @@ def post(args):
     for r in (0.01, 0.02) if "dilate" in args.variants else ():
         score(ex, {e.key: ring_max(e.mesh, sym[e.key], r) + 1e-3 * sym[e.key] for e in ex},
               f"dilate r={r:g}R", symmetrise=False)
+
+    if "bins" in args.variants:  # which of NIG's 20 equal-count bins the human Schelling points fall in
+        from scipy.stats import rankdata
+
+        rows = []
+        for e in ex:
+            top = 1.0 - rankdata(sym[e.key], method="average")[e.sp] / e.mesh.n_vertices
+            rows += zip(np.minimum(top * 20, 19).astype(int), e.sd[e.sp])
+        b, h = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        print(f"{len(b)} human Schelling points; share in the top bins (top 5 % of the vertices first): "
+              + " ".join(f"{x:.3f}" for x in np.bincount(b, minlength=20)[:5] / len(b)), flush=True)
+        for lo, hi in ((0.125, 0.2), (0.2, 0.3), (0.3, 1.01)):
+            m = (h > lo if lo == 0.125 else h >= lo) & (h < hi)
+            print(f"  S_D in [{lo:g}, {min(hi, 1):g}): {m.sum()} points ({m.mean():.0%}), in the top bin "
+                  f"{np.mean(b[m] == 0):.3f}, in the top two {np.mean(b[m] <= 1):.3f}", flush=True)
+
+    # narrower peaks, so that the top bins hold the cores of more of them: p (p / local maximum)^b, the
+    # local maximum over r R (edge hops); the local maxima themselves keep their values
+    for r in (0.02, 0.05, 0.1) if "sharpen" in args.variants else ():
+        peaks = {e.key: ring_max(e.mesh, sym[e.key], r) for e in ex}
+        for b in (0.5, 1, 2):
+            score(ex, {e.key: sym[e.key] * (sym[e.key] / np.maximum(peaks[e.key], 1e-9)) ** b for e in ex},
+                  f"sharpen r={r:g}R b={b:g}", symmetrise=False)
 
     def refined(mesh, s, r, q=0.5):
         order = np.lexsort((np.arange(len(s)), -s))
@@ -321,6 +495,11 @@ def main(argv=None) -> int:
     t.add_argument("--save", metavar="NPZ", help="write the raw held-out predictions")
     t.add_argument("--columns", choices=("family", "all"), default="family",
                    help="family: the paper's 202 columns, the previous default (default); all: the 230 columns")
+    c = sub.add_parser("curve", help="OutClass with a share of the training classes (a learning curve)")
+    c.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 0.75])
+    c.add_argument("--seeds", nargs="+", type=int, default=[0])
+    c.add_argument("--part", metavar="I/N", help="only every N-th held-out class from the I-th (0-based)")
+    c.add_argument("--save", metavar="PREFIX", help="write PREFIX-<share>-<seed>.npz (raw held-out predictions)")
     s = sub.add_parser("score", help="score saved raw predictions (parts joined with +), symmetrised")
     s.add_argument("predictions")
     p = sub.add_parser("post", help="post-processing variants of saved raw predictions")
@@ -329,6 +508,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.command == "train":
         return train(args)
+    if args.command == "curve":
+        return curve(args)
     if args.command == "score":
         score(load(args), read_parts(args.predictions), args.predictions[-34:])
         return 0

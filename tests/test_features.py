@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from schelling_addon.core.blur import BlurSet
-from schelling_addon.core.features import (LEVELS, TIP_SOURCES, derived_column, derived_names, feature_matrix,
+from schelling_addon.core.features import (LEVELS, SHAPE_NAMES, TIP_SOURCES, derived_column, derived_names, feature_matrix,
                                            feature_names, parse_column, ring_max, tip_names, tip_values)
 from schelling_addon.core.filters import percentile
 from schelling_addon.core.properties import BLURRED, PROPERTY_NAMES, SIGNED, compute_properties
@@ -34,7 +34,7 @@ def test_names_follow_the_paper():
     assert "Saliency0.3" in BLURRED and len(PROPERTY_NAMES) == 25
     n_cols = sum(2 * len(derived_names(p)) for p in PROPERTY_NAMES)
     assert n_cols == 202  # the paper's family; the tip columns follow it
-    assert len(feature_names()) == n_cols + 4 * len(TIP_SOURCES) == len(set(feature_names()))
+    assert len(feature_names()) == n_cols + 4 * len(TIP_SOURCES) + 2 * len(SHAPE_NAMES) == len(set(feature_names()))
     assert feature_names()[n_cols:n_cols + 4] == ["TipDist(AGD)", "%(TipDist(AGD))", "TipRatio(AGD)",
                                                   "%(TipRatio(AGD))"]
     # a tip column comes with the property it is taken of, and only then
@@ -127,7 +127,7 @@ def test_tip_columns(local_props):
     sp = schelling_points(mesh, read_val(DATA / "9.val", mesh.n_vertices))
     # 7 of the 26 Schelling points lie within 0.05R of an AGD tip, where 3 % of the vertices do
     assert np.mean(dist[sp] <= 0.05) > 5 * np.mean(dist <= 0.05)
-    X, names = feature_matrix(mesh, props.values, base_names=["AGD"])
+    X, names = feature_matrix(mesh, props.values, base_names=["AGD"], shape=False)
     assert names == ["AGD", "%(AGD)", "TipDist(AGD)", "%(TipDist(AGD))", "TipRatio(AGD)", "%(TipRatio(AGD))"]
     assert np.allclose(X[:, 2], dist, atol=1e-6) and np.allclose(X[:, 4], ratio, atol=1e-6)
     assert np.allclose(derived_column(mesh, props.values, "%(TipRatio(AGD))"), X[:, 5], atol=1e-6)

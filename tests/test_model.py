@@ -74,13 +74,15 @@ def test_pair_predicts_the_mean_of_its_two_members(regression_data, tmp_path):
 
 
 def test_the_shipped_learner_pairs_family_and_tip_columns():
-    from schelling_addon.core.features import feature_names
+    from schelling_addon.core.features import SHAPE_NAMES, feature_names
     from schelling_addon.core.training import make_regressor
 
     names = feature_names()
     reg = make_regressor(feature_names=names)
-    assert reg.kind == "boosting" and len(reg.pair_columns) == 202
-    assert all("Tip" not in names[i] for i in reg.pair_columns) and len(names) - 202 == 28
+    assert reg.kind == "boosting" and len(reg.pair_columns) == 202 and list(reg.pair_columns) == list(range(202))
+    assert all("Tip" not in names[i] and "Protrusion" not in names[i] and "Hull" not in names[i]
+               for i in reg.pair_columns)
+    assert len(names) - 202 == 28 + 2 * len(SHAPE_NAMES) == 38
     assert make_regressor(feature_names=names, pair_columns=None).pair_columns is None
     assert make_regressor("forest", feature_names=names).pair_columns is None
     assert make_regressor(feature_names=names[:202]).pair_columns is None  # nothing to pair without tips
@@ -307,6 +309,38 @@ def test_train_then_evaluate_commands_end_to_end(small_data, tmp_path):
     assert r.returncode == 0, r.stderr
     fixed = json.loads(out2.read_text())
     assert fixed["protocol"] == "fixed-model" and fixed["mean"]["lcc"] > res["mean"]["lcc"]
+
+
+def test_evaluate_scores_saved_predictions_of_a_split_run(small_data, tmp_path):
+    """--predictions joins the parts of a split run and scores them as leave-one-out would (here the human
+    S_D itself, the oracle: its scores are those of mesh_scores on S_D); a bad file is one line of error."""
+    from schelling_addon.core.evaluation import mesh_scores
+    from schelling_addon.core.meshio import read_off, read_val
+    from schelling_addon.core.schelling import schelling_points
+
+    d = small_data
+    sd, want = {}, {}
+    for k in ("121", "125", "342", "353"):
+        mesh = read_off(d / "m" / f"{k}.off")
+        sd[k] = read_val(d / "l" / f"{k}.val", mesh.n_vertices)
+        want[k] = mesh_scores(mesh, sd[k], schelling_points(mesh, sd[k]), sd[k])
+    np.savez(tmp_path / "a.npz", **{k: sd[k] for k in ("121", "342")})
+    np.savez(tmp_path / "b.npz", **{k: sd[k] for k in ("125", "353")})
+    out = tmp_path / "saved.json"
+    r = _run("evaluate", "--meshes", d / "m", "--labels", d / "l", "--classes", d / "classes.csv",
+             "--predictions", f"{tmp_path / 'a.npz'}+{tmp_path / 'b.npz'}", "--no-symmetrize",
+             "--cache", d / "cache", "--out", out)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert set(res["per_mesh"]) == set(want) and res["protocol"] == "outclass"
+    for k, w in want.items():
+        for m in ("nig", "auc", "lcc", "points"):
+            assert res["per_mesh"][k][m] == pytest.approx(w[m], abs=1e-9)
+    np.savez(tmp_path / "bad.npz", **{"121": sd["121"][:-1]})
+    r = _run("evaluate", "--meshes", d / "m", "--labels", d / "l", "--classes", d / "classes.csv",
+             "--predictions", tmp_path / "bad.npz", "--cache", d / "cache", "--out", tmp_path / "bad.json")
+    assert r.returncode != 0 and "121" in r.stderr and "vertices" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1 and not (tmp_path / "bad.json").exists()
 
 
 def test_train_refuses_a_non_npz_output_and_missing_labels_in_one_line(small_data, tmp_path):

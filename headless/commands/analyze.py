@@ -125,7 +125,7 @@ def run(args) -> int:
             sp = schelling_points(mesh, sd)
             values, products, warn = mesh_properties(mesh, providers, cache, failed)
             notes.extend(warn)
-            X, names = feature_matrix(mesh, values)
+            X, names = feature_matrix(mesh, values, shape=False)  # the paper's analysis: its own columns
             extra = {}
             seg = segmentation_file(seg_dir, key)
             if seg is not None:

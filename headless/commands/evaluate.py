@@ -7,7 +7,8 @@ Per mesh: normalised information gain of S_P given the prediction in 20 equal-co
 (H - H|bins) / H; AUC of S_P; LCC (Pearson with S_D); NSS; and the fraction of the 14 greedy predicted
 points (D = 0.05) within 0.05R of a human Schelling point.  Means are taken per class, then over classes.  The best single property (the
 feature column with the highest mean information gain, scored the same way) is reported beside it.
-With --model, that fixed model is scored on every mesh instead (no training).
+With --model, that fixed model is scored on every mesh instead (no training); with --predictions, saved
+raw held-out predictions of a split run are scored (no training).
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ def add_arguments(p):
     p.add_argument("--kind", default=DEFAULT_CONFIG["kind"], choices=["boosting", "forest", "tree", "model_tree"])
     p.add_argument("--no-symmetrize", action="store_true")
     p.add_argument("--model", metavar="PATH", help="score this model file instead of leave-one-out training")
+    p.add_argument("--predictions", metavar="NPZ[+NPZ...]",
+                   help="score saved raw held-out predictions of the --protocol instead of training (one array "
+                        "per mesh stem, e.g. the parts of a split benchmarks/bench_model.py --save-predictions "
+                        "run joined with +); symmetrised and clipped as the model does unless --no-symmetrize")
     p.add_argument("--figure", metavar="PNG", help="write Figure 9 (point consistency) as a PNG (needs matplotlib)")
 
 
@@ -50,7 +55,12 @@ def run(args) -> int:
     examples = load_examples(args.meshes, args.labels, args.classes, cache_dir=args.cache,
                              progress=lambda k, i, n: log(f"[{i + 1}/{n}] properties of {k}", flush=True))
     classes = {e.key: e.cls for e in examples}
-    if args.model:
+    if args.model and args.predictions:
+        raise SystemExit("evaluate: give --model or --predictions, not both")
+    if args.predictions:
+        preds = _saved_predictions(args.predictions, examples, symmetrize=not args.no_symmetrize)
+        method = f"saved {args.protocol} predictions {args.predictions}"
+    elif args.model:
         model = load_model(args.model)
         preds = {e.key: model.predict_features(_columns(e, model.feature_names), e.symmetry_map) for e in examples}
         method = f"model {args.model}"
@@ -75,7 +85,7 @@ def run(args) -> int:
     _, single_curve = consistency_curve(single, classes)
 
     result = {
-        "method": method, "protocol": args.protocol if not args.model else "fixed-model",
+        "method": method, "protocol": "fixed-model" if args.model else args.protocol,
         "meshes": len(per_mesh), "classes": len(per_class), "mean": overall, "per_class": per_class,
         "per_mesh": per_mesh,
         "best_single_property": {"feature": names[best], "nig": float(gains[best]),
@@ -100,6 +110,36 @@ def run(args) -> int:
                                  f"greedy points of {names[best]}": single_curve})
     log(f"evaluate: wrote {args.out} in {result['seconds']:.0f} s")
     return 0
+
+
+def _saved_predictions(spec: str, examples, symmetrize: bool) -> dict:
+    """``{key: prediction}`` from raw held-out predictions in NPZ files joined with ``+``, post-processed as
+    :class:`MeshModel` does (mirror-averaged where the mesh has a symmetry map, clipped to [0, 1])."""
+    import numpy as np
+
+    from schelling_addon.core.model import symmetrize as mirror_average
+
+    raw = {}
+    for part in spec.split("+"):
+        try:
+            with np.load(part, allow_pickle=False) as z:
+                raw.update({k: z[k] for k in z.files})
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"evaluate: cannot read predictions {part}: {exc}") from None
+    out = {}
+    for e in examples:
+        if e.key not in raw:
+            continue
+        p = np.asarray(raw[e.key], dtype=np.float64)
+        if p.shape != (e.mesh.n_vertices,):
+            raise SystemExit(f"evaluate: predictions for {e.key} have shape {p.shape}, the mesh has "
+                             f"{e.mesh.n_vertices} vertices")
+        if symmetrize and e.symmetry_map is not None:
+            p = mirror_average(p, e.symmetry_map)
+        out[e.key] = np.clip(p, 0.0, 1.0)
+    if not out:
+        raise SystemExit(f"evaluate: {spec} holds predictions for none of the meshes")
+    return out
 
 
 def _columns(e, feature_names):

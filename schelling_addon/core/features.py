@@ -17,6 +17,10 @@ at 0) over its local maximum, each with its percentile.  A local maximum is a ve
 largest within k edge hops, ``k = round(TIP_RADIUS · R / mean edge length)`` (TIP_RADIUS = 0.05, the
 paper's Schelling point radius); that hop ring is the definition, not an approximation of a geodesic disc.
 They raise the leave-one-out scores of the learned model (docs/model.md, "What was tried").
+
+**Shape columns** (ours; appended after the tip columns, each followed by its percentile): ``Protrusion(r)``
+for r = 0.05, 0.1, 0.2, 0.3 and ``HullDist`` (:mod:`.shape`), computed from the mesh itself: they need no
+property.  ``shape=False`` leaves them out (the columns models trained before them know).
 """
 
 from __future__ import annotations
@@ -27,9 +31,11 @@ from .blur import BLUR_SIGMAS, BlurSet
 from .filters import percentile
 from .mesh import Mesh
 from .properties import BLURRED, PROPERTY_NAMES, SIGNED
+from .shape import SHAPE_NAMES, shape_values
 
-__all__ = ["LEVELS", "TIP_SOURCES", "TIP_RADIUS", "derived_names", "feature_names", "feature_matrix",
-           "derived_column", "parse_column", "tip_names", "tip_values", "ring_max", "family_columns"]
+__all__ = ["LEVELS", "TIP_SOURCES", "TIP_RADIUS", "SHAPE_NAMES", "derived_names", "feature_names",
+           "feature_matrix", "derived_column", "parse_column", "tip_names", "tip_values", "ring_max",
+           "family_columns"]
 
 LEVELS = tuple(range(1, len(BLUR_SIGMAS) + 1))
 #: family columns whose local maxima mark tips (see the module docstring), in column order
@@ -53,15 +59,17 @@ def tip_names(base_names=PROPERTY_NAMES) -> list[str]:
 
 
 def family_columns(names) -> list[int]:
-    """Ids of the columns of ``names`` that belong to the paper's family (every column but the tip columns)."""
-    return [i for i, n in enumerate(names) if "tip" not in parse_column(n)]
+    """Ids of the columns of ``names`` that belong to the paper's family (every column but the tip and
+    shape columns)."""
+    return [i for i, n in enumerate(names) if not {"tip", "shape"} & set(parse_column(n))]
 
 
-def feature_names(base_names=PROPERTY_NAMES) -> list[str]:
+def feature_names(base_names=PROPERTY_NAMES, shape: bool = True) -> list[str]:
     """All column names for the given base properties: each filter followed by its percentile, then the
-    tip columns (each followed by its percentile)."""
+    tip columns and (``shape``) the shape columns, each followed by its percentile."""
     out = []
-    for f in [f for p in base_names for f in derived_names(p)] + tip_names(base_names):
+    plain = [f for p in base_names for f in derived_names(p)] + tip_names(base_names)
+    for f in plain + list(SHAPE_NAMES if shape else ()):
         out += [f, f"%({f})"]
     return out
 
@@ -91,12 +99,13 @@ def tip_values(mesh: Mesh, column) -> tuple[np.ndarray, np.ndarray]:
     return d, f / np.maximum(peak, 1e-300)
 
 
-def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | None = None):
+def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | None = None, shape: bool = True):
     """``(X, names)``: the (n, k) float32 feature matrix of ``mesh`` from base property ``values``.
 
     Every blurred column of every level comes from one :class:`BlurSet` (one factorisation, the same
-    solves for all columns and levels).  Base properties missing from ``values`` are skipped.  An odd
-    mesh (:mod:`.sanity`) is blurred on its repaired copy; left-out vertices get rows of zeros.
+    solves for all columns and levels).  Base properties missing from ``values`` are skipped; the shape
+    columns (``shape``) need none.  An odd mesh (:mod:`.sanity`) is blurred on its repaired copy;
+    left-out vertices get rows of zeros.
     """
     from .sanity import check
 
@@ -105,7 +114,8 @@ def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | N
         for p, v in values.items():
             if np.shape(v) != (mesh.n_vertices,):
                 raise ValueError(f"{mesh.name}: property {p} has shape {np.shape(v)}, expected ({mesh.n_vertices},)")
-        X, names = feature_matrix(found.work, {p: found.restrict(v) for p, v in values.items()}, base_names)
+        X, names = feature_matrix(found.work, {p: found.restrict(v) for p, v in values.items()}, base_names,
+                                  shape=shape)
         return found.lift(X, fill=0.0), names
     base = [p for p in (base_names or PROPERTY_NAMES) if p in values]
     raw = {}
@@ -126,12 +136,15 @@ def feature_matrix(mesh: Mesh, values: dict, base_names=None, blurs: BlurSet | N
             for j, f in enumerate(to_blur):
                 raw[f"Blur({f},{k})"] = out[k][:, j]
     names = [f for p in base for f in derived_names(p)]
-    if not names:
-        return np.zeros((mesh.n_vertices, 0), np.float32), []
     for c in TIP_SOURCES:
         if c in raw:
             raw[f"TipDist({c})"], raw[f"TipRatio({c})"] = tip_values(mesh, raw[c])
             names += [f"TipDist({c})", f"TipRatio({c})"]
+    if shape:
+        raw.update(shape_values(mesh))
+        names += list(SHAPE_NAMES)
+    if not names:
+        return np.zeros((mesh.n_vertices, 0), np.float32), []
     plain = np.stack([raw[f] for f in names], axis=1)
     ranks = percentile(plain)
     X = np.empty((mesh.n_vertices, 2 * len(names)), dtype=np.float32)
@@ -143,11 +156,14 @@ def parse_column(name: str) -> dict:
     """The parts of a column name: ``base``, ``abs_inside`` (``|p|``, ``Blur(|p|,k)``), ``abs_outside``
     (``|Blur(p,k)|``), ``level`` (None if unblurred) and ``percentile`` (``%(...)``).  A tip column
     (``TipDist(c)``, ``%(TipRatio(c))``) also has ``tip`` (its kind) and ``source`` (``c``), and the other
-    parts of ``c``."""
+    parts of ``c``; a shape column (``Protrusion(0.1)``, ``%(HullDist)``) has ``shape`` (its name) and
+    ``base`` None."""
     s = name.replace(" ", "")
     out = {"percentile": False, "abs_outside": False, "abs_inside": False, "level": None}
     if s.startswith("%(") and s.endswith(")"):
         out["percentile"], s = True, s[2:-1]
+    if s in SHAPE_NAMES:
+        return {**out, "base": None, "shape": s}
     for kind in ("TipDist", "TipRatio"):
         if s.startswith(kind + "(") and s.endswith(")"):
             inner = parse_column(s[len(kind) + 1:-1])
@@ -174,11 +190,15 @@ def derived_column(mesh: Mesh, values: dict, name: str, blurs: BlurSet | None = 
     from .sanity import check
 
     c = parse_column(name)
-    if c["base"] not in values:
+    if "shape" not in c and c["base"] not in values:
         raise KeyError(f"property {c['base']} not among the computed ones")
     found = check(mesh)
     if found.repaired:  # computed on the repaired copy of an odd mesh (see feature_matrix)
-        return found.lift(derived_column(found.work, {c["base"]: found.restrict(values[c["base"]])}, name))
+        sub = {} if "shape" in c else {c["base"]: found.restrict(values[c["base"]])}
+        return found.lift(derived_column(found.work, sub, name))
+    if "shape" in c:
+        v = shape_values(mesh)[c["shape"]]
+        return percentile(v) if c["percentile"] else v
     if "tip" in c:
         dist, ratio = tip_values(mesh, derived_column(mesh, values, c["source"], blurs))
         v = dist if c["tip"] == "TipDist" else ratio

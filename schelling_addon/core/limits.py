@@ -41,15 +41,19 @@ STEPS = {
     "hks": (0.00766, 1.24),
     "symmetry": (1.6, 1.00),
     "segmentation": (0.696, 1.00),
-    "features": (0.346, 1.48),
+    # re-measured 2026-12-24 with the shape columns (core.shape; 1.09 / 4.46 / 19.1 s at the three sizes, on
+    # a lightly loaded machine, where the other steps took 0.6-0.7 of the times above)
+    "features": (1.78, 1.03),
     # the default model's trees (two members of 400 trees) on every vertex: 0.67-1.0 CPU seconds per 10k
     # vertices on SHREC'07 37, 121 and 200 (the larger figure, on a busy machine); linear in the vertices
     "model": (1.0, 1.00),
     "points": (0.00667, 1.08),
     "interim": (0.166, 1.23),
 }
-#: (MB at 10,000 vertices, exponent): peak memory of all properties + features + points, and of the interim estimate
-MEMORY_ALL = (228.0, 1.00)
+#: (MB at 10,000 vertices, exponent): peak memory of all properties + features + points, and of the interim estimate.
+#: With the shape columns (2026-12-24) the peak was 423 / 618 / 1,767 MB at the three sizes: MEMORY_ALL went from
+#: 228 to 250 so that the law stays above every measured size but the smallest (where 0.4 GB never matters)
+MEMORY_ALL = (250.0, 1.00)
 MEMORY_INTERIM = (23.5, 1.00)
 #: QSlim (``core.qslim``, the headless decimate's default method) to 10 %: (seconds at 10,000 vertices,
 #: exponent) fitted to SHREC'07 9 subdivided to 42,194 and 168,770 vertices (``benchmarks/bench_qslim.py
