@@ -263,7 +263,11 @@ PROTRUSION_SCALES = (0.05, 0.1, 0.2, 0.3)  #: ÷ R, the radii of the protrusion 
 def protrusion(mesh, radius, samples=4000, seed=0):
     """How far each vertex stands out of the surface around it: ``(v − c) · n / r``, with ``c`` the mean of
     the area-sampled surface points within the Euclidean ball of radius ``r`` around ``v`` (4,000 samples
-    per mesh), ``n`` the vertex normal.  A multi-scale mean curvature of sorts: positive on tips and ridges."""
+    per mesh), ``n`` the vertex normal.  A multi-scale mean curvature of sorts: positive on tips and ridges.
+
+    The first version of ``core.shape.protrusion`` (unweighted on small meshes, one query for the whole
+    mesh), kept apart from it because its sums run in another order: so that the ``protrusion`` row of
+    docs/model.md reproduces to the bit.  The same holds for :func:`hull_distance`."""
     import scipy.sparse as sp
     from scipy.spatial import cKDTree
 

@@ -31,11 +31,11 @@ from .blur import BLUR_SIGMAS, BlurSet
 from .filters import percentile
 from .mesh import Mesh
 from .properties import BLURRED, PROPERTY_NAMES, SIGNED
-from .shape import SHAPE_NAMES, shape_values
+from .shape import SHAPE_NAMES, shape_column, shape_values
 
 __all__ = ["LEVELS", "TIP_SOURCES", "TIP_RADIUS", "SHAPE_NAMES", "derived_names", "feature_names",
            "feature_matrix", "derived_column", "parse_column", "tip_names", "tip_values", "ring_max",
-           "family_columns"]
+           "family_columns", "is_shape_column"]
 
 LEVELS = tuple(range(1, len(BLUR_SIGMAS) + 1))
 #: family columns whose local maxima mark tips (see the module docstring), in column order
@@ -56,6 +56,12 @@ def tip_names(base_names=PROPERTY_NAMES) -> list[str]:
     """The un-percentiled tip columns whose sources the given base properties provide, in column order."""
     have = set(base_names)
     return [f"{kind}({c})" for c in TIP_SOURCES if parse_column(c)["base"] in have for kind in ("TipDist", "TipRatio")]
+
+
+def is_shape_column(name: str) -> bool:
+    """Whether ``name`` is a shape column or its percentile (computed from the mesh, needing no property)."""
+    bare = name.replace(" ", "")
+    return (bare[2:-1] if bare.startswith("%(") and bare.endswith(")") else bare) in SHAPE_NAMES
 
 
 def family_columns(names) -> list[int]:
@@ -197,7 +203,7 @@ def derived_column(mesh: Mesh, values: dict, name: str, blurs: BlurSet | None = 
         sub = {} if "shape" in c else {c["base"]: found.restrict(values[c["base"]])}
         return found.lift(derived_column(found.work, sub, name))
     if "shape" in c:
-        v = shape_values(mesh)[c["shape"]]
+        v = shape_column(mesh, c["shape"])
         return percentile(v) if c["percentile"] else v
     if "tip" in c:
         dist, ratio = tip_values(mesh, derived_column(mesh, values, c["source"], blurs))

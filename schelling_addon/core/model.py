@@ -383,16 +383,13 @@ _NAME_TOKEN = re.compile(r"[A-Za-z0-9.]+")
 
 def required_properties(feature_names) -> list:
     """Base property names the given feature columns are derived from (``%(Blur(|MinCurv|,1))`` -> MinCurv)."""
-    from .features import SHAPE_NAMES
+    from .features import is_shape_column
     from .properties import PROPERTY_NAMES
 
     known = set(PROPERTY_NAMES)
     out = []
     for name in feature_names:
-        bare = name.replace(" ", "")
-        if bare.startswith("%(") and bare.endswith(")"):
-            bare = bare[2:-1]
-        if bare in SHAPE_NAMES:
+        if is_shape_column(name):
             continue  # computed from the mesh itself
         base = [t for t in _NAME_TOKEN.findall(name) if t in known]
         if not base:
@@ -426,12 +423,12 @@ class MeshModel:
 
     def features_of(self, mesh, props=None):
         """The model's feature matrix on ``mesh`` (computing the properties unless ``props`` is given)."""
-        from .features import feature_matrix, parse_column
+        from .features import feature_matrix, is_shape_column
         from .properties import compute_properties
 
         if props is None:
             props = compute_properties(mesh, self.properties)
-        shape = any("shape" in parse_column(n) for n in self.feature_names)
+        shape = any(is_shape_column(n) for n in self.feature_names)
         X, names = feature_matrix(mesh, props.values, base_names=required_properties(self.feature_names),
                                   shape=shape)
         index = {n: i for i, n in enumerate(names)}

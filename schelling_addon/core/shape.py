@@ -30,14 +30,14 @@ import numpy as np
 from .mesh import Mesh
 
 __all__ = ["PROTRUSION_RADII", "PROTRUSION_SAMPLES", "SHAPE_NAMES", "protrusion", "protrusions",
-           "hull_distance", "shape_values"]
+           "hull_distance", "shape_column", "shape_values"]
 
 PROTRUSION_RADII = (0.05, 0.1, 0.2, 0.3)  #: ÷ R, the ball radii of the protrusion columns
 PROTRUSION_SAMPLES = 4000  #: surface samples per mesh
 #: the shape columns, in column order
 SHAPE_NAMES = tuple(f"Protrusion({r:g})" for r in PROTRUSION_RADII) + ("HullDist",)
 #: vertices per neighbourhood query: a ball holds at most the 4,000 samples, so one query's lists stay
-#: below 1,024 x 4,000 pairs (tens of MB) whatever the mesh size
+#: below 1,024 x 4,000 pairs (about 100 MB at most) whatever the mesh size
 _CHUNK = 1024
 
 
@@ -108,6 +108,15 @@ def hull_distance(mesh: Mesh) -> np.ndarray:
     out = np.concatenate([np.min(-(v[s:s + _CHUNK] @ eq[:, :3].T + eq[:, 3]), axis=1)
                           for s in range(0, len(v), _CHUNK)])
     return np.maximum(out, 0.0) / mesh.R
+
+
+def shape_column(mesh: Mesh, name: str, seed: int = 0) -> np.ndarray:
+    """The one shape column ``name`` of :data:`SHAPE_NAMES` (the value of :func:`shape_values` for it)."""
+    if name == "HullDist":
+        return hull_distance(mesh)
+    if name not in SHAPE_NAMES:
+        raise ValueError(f"not a shape column: {name!r} (one of {', '.join(SHAPE_NAMES)})")
+    return protrusion(mesh, PROTRUSION_RADII[SHAPE_NAMES.index(name)], seed=seed)
 
 
 def shape_values(mesh: Mesh, seed: int = 0) -> dict:
