@@ -192,9 +192,12 @@ def target_of(variant, examples):
     return out
 
 
-def outclass(args, ex, rows_of, fit, **rows):
+def outclass(args, ex, rows_of, fit, trained_on=None, save=None, name=None, **rows):
     """One model per held-out class (``--part``: a share of them), ``fit(X, y, w)`` on the training rows of
-    ``rows_of`` (``ex`` with its training target), predicting ``ex``; saves and scores as ``train`` says."""
+    ``rows_of`` (``ex`` with its training target), predicting ``ex``; saves and scores as ``train`` says.
+
+    ``trained_on(c)``: the classes the model for held-out class ``c`` trains on (default: all others);
+    ``save`` and ``name`` default to ``--save`` and the variant.  Returns the mean number of training meshes."""
     from schelling_addon.core.training import training_rows
 
     classes = sorted({e.cls for e in ex})
@@ -202,19 +205,23 @@ def outclass(args, ex, rows_of, fit, **rows):
         i, n = map(int, args.part.split("/"))
         classes = classes[i::n]
     t0 = time.perf_counter()
-    preds = {}
+    preds, sizes = {}, []
     for c in classes:
-        X, y, w, _ = training_rows([e for e in rows_of if e.cls != c], **rows)
+        kept = trained_on(c) if trained_on else {e.cls for e in rows_of} - {c}
+        train_ex = [e for e in rows_of if e.cls in kept]
+        X, y, w, _ = training_rows(train_ex, **rows)
         reg = fit(X, y, w)
         for e in ex:
             if e.cls == c:
                 preds[e.key] = reg.predict(e.X).astype(np.float32)
+        sizes.append(len(train_ex))
         print(f"{c}: {len(y)} rows [{time.perf_counter() - t0:.0f} s]", flush=True)
-    if args.save:
-        np.savez_compressed(args.save, **preds)
+    save = args.save if save is None else save
+    if save:
+        np.savez_compressed(save, **preds)
     if not args.part:
-        score(ex, preds, args.variant)
-    return 0
+        score(ex, preds, name or args.variant)
+    return float(np.mean(sizes))
 
 
 def train_all_columns(args):
@@ -254,7 +261,8 @@ def train_all_columns(args):
     else:
         raise SystemExit(f"--columns all runs base, pair, protrusion, max_features=F, target=sym or target=norm, "
                          f"not {args.variant!r}")
-    return outclass(args, ex, rows_of, fit)
+    outclass(args, ex, rows_of, fit)
+    return 0
 
 
 PROTRUSION_SCALES = (0.05, 0.1, 0.2, 0.3)  #: ÷ R, the radii of the protrusion columns
@@ -328,34 +336,27 @@ def pair_subsampled(names, share):
 def curve(args):
     """OutClass with a random share of the training classes: how the pair's scores grow with the data (the
     pair on the 230 columns before the shape columns)."""
-    from schelling_addon.core.training import make_regressor, training_rows
+    from schelling_addon.core.training import make_regressor
 
     ex = load_230(args)
     classes = sorted({e.cls for e in ex})
-    mine = classes
-    if args.part:
-        i, n = map(int, args.part.split("/"))
-        mine = classes[i::n]
+
+    def fit(X, y, w):
+        return make_regressor("boosting", feature_names=ex[0].names, random_state=0).fit(X, y, sample_weight=w)
+
     for share in args.shares:
         for seed in args.seeds:
-            t0, preds, sizes = time.perf_counter(), {}, []
-            for c in mine:
+            def trained_on(c):
                 others = [d for d in classes if d != c]
                 rng = np.random.default_rng([seed, classes.index(c)])
-                kept = set(rng.choice(others, size=max(1, int(round(share * len(others)))), replace=False).tolist())
-                train_ex = [e for e in ex if e.cls in kept]
-                X, y, w, _ = training_rows(train_ex)
-                reg = make_regressor("boosting", feature_names=ex[0].names, random_state=0).fit(X, y, sample_weight=w)
-                for e in ex:
-                    if e.cls == c:
-                        preds[e.key] = reg.predict(e.X).astype(np.float32)
-                sizes.append(len(train_ex))
-            print(f"share {share:g} seed {seed}: {len(mine)} held-out classes, {np.mean(sizes):.1f} training meshes "
-                  f"on average [{time.perf_counter() - t0:.0f} s]", flush=True)
-            if args.save:
-                np.savez_compressed(f"{args.save}-{share:g}-{seed}.npz", **preds)
-            if not args.part:
-                score(ex, preds, f"share {share:g} seed {seed} ({np.mean(sizes):.1f} meshes)")
+                return set(rng.choice(others, size=max(1, int(round(share * len(others)))), replace=False).tolist())
+
+            t0 = time.perf_counter()
+            meshes = outclass(args, ex, ex, fit, trained_on=trained_on,
+                              save=f"{args.save}-{share:g}-{seed}.npz" if args.save else "",
+                              name=f"share {share:g} seed {seed}")
+            print(f"share {share:g} seed {seed}: {meshes:.1f} training meshes on average "
+                  f"[{time.perf_counter() - t0:.0f} s]", flush=True)
     return 0
 
 
@@ -384,9 +385,10 @@ def train(args):
         raise SystemExit(f"unknown variant {args.variant!r}")
     if extra is not None:
         ex = [dataclasses.replace(e, X=np.hstack([e.X, extra[e.key]])) for e in ex]
-    return outclass(args, ex, ex, lambda X, y, w: HistGradientBoostingRegressor(
+    outclass(args, ex, ex, lambda X, y, w: HistGradientBoostingRegressor(
         loss=loss, max_iter=400, learning_rate=0.05, max_leaf_nodes=31, min_samples_leaf=40, l2_regularization=1.0,
         early_stopping=False, random_state=0).fit(X, y, sample_weight=w), negatives=negatives)
+    return 0
 
 
 POST = ("blend", "power", "dilate", "blur", "refine", "sharpen", "bins")
